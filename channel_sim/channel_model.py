@@ -1,0 +1,347 @@
+# Rule: the one place that decides what the acoustic channel does to a packet: who gets
+# it, when, and who loses it and why. Pure and sans-I/O: time is an argument, randomness
+# is the injected seeded RNG; the simulated network and the live proxy both ask it.
+"""The acoustic channel model: latency, independent or bursty loss, half duplex, MTU.
+
+A transmission of ``packet_bytes`` by ``source`` at ``now_s`` occupies the source for
+``packet_bytes * 8 / bit_rate_bps`` seconds; each receiver hears it over the window
+``[now_s + travel_time_s, now_s + travel_time_s + airtime_s)`` and gets the whole packet at
+the end of that window (``deliver_at_s``). Each receiver loses it independently: with
+``packet_error_rate``, or, with Gilbert–Elliott burst loss enabled, with the loss rate of
+the current state of a two-state Markov chain kept per directed link (source, receiver).
+
+Half duplex: a receiver that transmits during any part of a reception window loses that
+packet; two receptions that overlap at one receiver collide and both are lost. Because a
+later transmission can spoil a reception already announced, drivers call
+:meth:`ChannelModel.transmit` when a packet is sent and :meth:`ChannelModel.settle` when
+its ``deliver_at_s`` comes; ``settle`` gives the final verdict.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+DEFAULT_BIT_RATE_BPS = 5000.0
+"""Default modem bit rate: the PSK rates of common acoustic modems (WHOI Micromodem up to
+5.4 kbit/s, EvoLogics S2C R 7/17 from ~6.9 kbit/s) sit at a few kbit/s; 5 kbit/s makes a
+512-byte packet take 0.82 s on air, so with 2 s travel time and a 0.5 s guard a 3-vehicle
+TDMA cycle is ~10 s."""
+
+
+class DropReason(StrEnum):
+    """Why a receiver did not get a packet."""
+
+    LOSS = "loss"
+    OVERSIZED = "oversized"
+    HALF_DUPLEX = "half_duplex"
+    COLLISION = "collision"
+    PARTITION = "partition"
+
+
+class ChannelParamsError(ValueError):
+    """A channel parameter is out of range; the message names it."""
+
+
+def _check_probability(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ChannelParamsError(f"{name} must be a number in [0, 1], got {value!r}")
+    if not (0.0 <= value <= 1.0):
+        raise ChannelParamsError(f"{name} must be in [0, 1], got {value!r}")
+
+
+def _check_positive(name: str, value: float, *, allow_zero: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ChannelParamsError(f"{name} must be a finite number, got {value!r}")
+    if value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ChannelParamsError(f"{name} must be {bound}, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class BurstLoss:
+    """Gilbert–Elliott two-state loss, per directed link.
+
+    Before each packet on a link, the link's state moves good->bad with ``p_good_to_bad``
+    and bad->good with ``p_bad_to_good``; the packet is then lost with the channel's
+    ``packet_error_rate`` in the good state and with ``bad_loss_rate`` in the bad state.
+    Mean burst (bad-state) length is ``1 / p_bad_to_good`` packets; the stationary
+    share of bad-state packets is ``p_good_to_bad / (p_good_to_bad + p_bad_to_good)``.
+    """
+
+    p_good_to_bad: float
+    p_bad_to_good: float
+    bad_loss_rate: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_probability("p_good_to_bad", self.p_good_to_bad)
+        _check_probability("p_bad_to_good", self.p_bad_to_good)
+        _check_probability("bad_loss_rate", self.bad_loss_rate)
+        if self.p_bad_to_good == 0 and self.p_good_to_bad > 0:
+            raise ChannelParamsError("p_bad_to_good must be > 0 or the link never recovers")
+
+    def stationary_bad_share(self) -> float:
+        """Long-run share of packets that find the link in the bad state."""
+        total = self.p_good_to_bad + self.p_bad_to_good
+        return 0.0 if total == 0 else self.p_good_to_bad / total
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelParams:
+    """Parameters of the acoustic broadcast channel (validated on construction)."""
+
+    max_packet_bytes: int = 512
+    travel_time_s: float = 2.0
+    bit_rate_bps: float = DEFAULT_BIT_RATE_BPS
+    packet_error_rate: float = 0.0
+    burst: BurstLoss | None = None
+    half_duplex: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_packet_bytes, bool) or not isinstance(self.max_packet_bytes, int):
+            raise ChannelParamsError(
+                f"max_packet_bytes must be an integer, got {self.max_packet_bytes!r}"
+            )
+        if self.max_packet_bytes < 16:
+            raise ChannelParamsError(
+                f"max_packet_bytes must be at least 16, got {self.max_packet_bytes}"
+            )
+        _check_positive("travel_time_s", self.travel_time_s, allow_zero=True)
+        _check_positive("bit_rate_bps", self.bit_rate_bps)
+        _check_probability("packet_error_rate", self.packet_error_rate)
+        if self.burst is not None and not isinstance(self.burst, BurstLoss):
+            raise ChannelParamsError("burst must be a BurstLoss or None")
+
+    def airtime_s(self, packet_bytes: int) -> float:
+        """Seconds a packet of ``packet_bytes`` occupies the transmitter."""
+        return packet_bytes * 8.0 / self.bit_rate_bps
+
+    def latency_s(self, packet_bytes: int) -> float:
+        """Seconds from the start of transmission to the last bit at a receiver."""
+        return self.travel_time_s + self.airtime_s(packet_bytes)
+
+
+@dataclass(frozen=True, slots=True)
+class Delivery:
+    """The channel's verdict for one receiver of one transmission.
+
+    ``dropped`` is None when the packet is due at ``deliver_at_s`` (subject to
+    :meth:`ChannelModel.settle`), else the reason it is lost.
+    """
+
+    packet_id: int
+    source: str
+    receiver: str
+    sent_at_s: float
+    deliver_at_s: float
+    packet_bytes: int
+    dropped: DropReason | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True if the packet is (so far) on its way to the receiver."""
+        return self.dropped is None
+
+
+@dataclass(slots=True)
+class _Reception:
+    start_s: float
+    end_s: float
+    packet_id: int
+    source: str
+    spoiled: DropReason | None = None
+
+
+@dataclass(slots=True)
+class ChannelCounters:
+    """What the channel has done so far (per receiver copy, except ``sent``)."""
+
+    sent: int = 0
+    sent_bytes: int = 0
+    delivered: int = 0
+    delivered_bytes: int = 0
+    dropped: dict[str, int] = field(default_factory=lambda: {r.value: 0 for r in DropReason})
+
+    def as_dict(self) -> dict[str, Any]:
+        """A plain dict for logs and stats replies."""
+        return {
+            "sent": self.sent,
+            "sent_bytes": self.sent_bytes,
+            "delivered": self.delivered,
+            "delivered_bytes": self.delivered_bytes,
+            "dropped": dict(self.dropped),
+        }
+
+
+class ChannelModel:
+    """Decides the fate of every transmission on a shared broadcast channel."""
+
+    def __init__(self, params: ChannelParams, rng: random.Random) -> None:
+        self.params = params
+        self._rng = rng
+        self._bad_state: dict[tuple[str, str], bool] = {}
+        self._tx_windows: dict[str, list[tuple[float, float]]] = {}
+        self._receptions: dict[str, list[_Reception]] = {}
+        self._next_packet_id = 1
+        self._blocked: set[tuple[str, str]] = set()
+        self.counters = ChannelCounters()
+        self.counters_by_source: dict[str, ChannelCounters] = {}
+
+    # --- partitions (tests and fault injection) ---------------------------------------
+    def block(self, source: str, receiver: str) -> None:
+        """Cut the directed link source -> receiver until :meth:`unblock`."""
+        self._blocked.add((source, receiver))
+
+    def unblock(self, source: str, receiver: str) -> None:
+        """Restore the directed link source -> receiver."""
+        self._blocked.discard((source, receiver))
+
+    def is_blocked(self, source: str, receiver: str) -> bool:
+        """True while the directed link source -> receiver is cut."""
+        return (source, receiver) in self._blocked
+
+    # --- the decision -----------------------------------------------------------------
+    def transmit(
+        self, source: str, receivers: Sequence[str], packet_bytes: int, now_s: float
+    ) -> list[Delivery]:
+        """Broadcast one packet; return one verdict per receiver (in ``receivers`` order).
+
+        An oversized packet is refused by the modem: nothing goes on air and every
+        receiver gets ``oversized``. Otherwise one loss draw is made per receiver, in
+        order, so a seed replays the same verdicts.
+        """
+        if isinstance(packet_bytes, bool) or not isinstance(packet_bytes, int) or packet_bytes < 0:
+            raise ValueError(f"packet_bytes must be a non-negative int, got {packet_bytes!r}")
+        packet_id = self._next_packet_id
+        self._next_packet_id += 1
+        by_source = self.counters_by_source.setdefault(source, ChannelCounters())
+        params = self.params
+        deliver_at_s = now_s + params.latency_s(packet_bytes)
+        if packet_bytes > params.max_packet_bytes:
+            out = [
+                Delivery(packet_id, source, r, now_s, deliver_at_s, packet_bytes,
+                         DropReason.OVERSIZED)
+                for r in receivers if r != source
+            ]
+            for _ in out:
+                self._count_drop(by_source, DropReason.OVERSIZED)
+            return out
+        self.counters.sent += 1
+        self.counters.sent_bytes += packet_bytes
+        by_source.sent += 1
+        by_source.sent_bytes += packet_bytes
+        airtime_s = params.airtime_s(packet_bytes)
+        self._prune(now_s)
+        if params.half_duplex:
+            self._tx_windows.setdefault(source, []).append((now_s, now_s + airtime_s))
+            for rec in self._receptions.get(source, ()):
+                if rec.spoiled is None and rec.start_s < now_s + airtime_s and now_s < rec.end_s:
+                    rec.spoiled = DropReason.HALF_DUPLEX
+        start_s = now_s + params.travel_time_s
+        out = []
+        for receiver in receivers:
+            if receiver == source:
+                continue
+            reason = self._decide(source, receiver, start_s, deliver_at_s, packet_id)
+            if reason is not None:
+                self._count_drop(by_source, reason)
+            out.append(
+                Delivery(packet_id, source, receiver, now_s, deliver_at_s, packet_bytes, reason)
+            )
+        return out
+
+    def settle(self, delivery: Delivery) -> bool:
+        """Final verdict when ``delivery.deliver_at_s`` comes: True if the receiver gets it.
+
+        Call once per delivery returned with ``ok``; a reception spoiled after it was
+        announced (the receiver transmitted, or another packet collided) returns False
+        and is counted under its reason.
+        """
+        if delivery.dropped is not None:
+            return False
+        receptions = self._receptions.get(delivery.receiver, [])
+        for i, rec in enumerate(receptions):
+            if rec.packet_id == delivery.packet_id:
+                del receptions[i]
+                by_source = self.counters_by_source.setdefault(delivery.source, ChannelCounters())
+                if rec.spoiled is not None:
+                    self._count_drop(by_source, rec.spoiled)
+                    return False
+                self.counters.delivered += 1
+                self.counters.delivered_bytes += delivery.packet_bytes
+                by_source.delivered += 1
+                by_source.delivered_bytes += delivery.packet_bytes
+                return True
+        return False
+
+    def stats(self) -> dict[str, Any]:
+        """Counters overall and per source."""
+        return {
+            "total": self.counters.as_dict(),
+            "by_source": {s: c.as_dict() for s, c in sorted(self.counters_by_source.items())},
+        }
+
+    # --- internals --------------------------------------------------------------------
+    def _decide(
+        self, source: str, receiver: str, start_s: float, end_s: float, packet_id: int
+    ) -> DropReason | None:
+        lost = self._draw_loss(source, receiver)
+        if (source, receiver) in self._blocked:
+            return DropReason.PARTITION
+        if lost:
+            return DropReason.LOSS
+        if not self.params.half_duplex:
+            return self._register(receiver, start_s, end_s, packet_id, source, collide=False)
+        for tx_start_s, tx_end_s in self._tx_windows.get(receiver, ()):
+            if tx_start_s < end_s and start_s < tx_end_s:
+                return DropReason.HALF_DUPLEX
+        return self._register(receiver, start_s, end_s, packet_id, source, collide=True)
+
+    def _register(
+        self, receiver: str, start_s: float, end_s: float, packet_id: int, source: str,
+        *, collide: bool,
+    ) -> DropReason | None:
+        receptions = self._receptions.setdefault(receiver, [])
+        collided = False
+        if collide:
+            for rec in receptions:
+                if rec.source != source and rec.start_s < end_s and start_s < rec.end_s:
+                    if rec.spoiled is None:
+                        rec.spoiled = DropReason.COLLISION
+                    collided = True
+        if collided:
+            return DropReason.COLLISION
+        receptions.append(_Reception(start_s, end_s, packet_id, source))
+        return None
+
+    def _draw_loss(self, source: str, receiver: str) -> bool:
+        params = self.params
+        burst = params.burst
+        if burst is None:
+            return self._rng.random() < params.packet_error_rate
+        link = (source, receiver)
+        bad = self._bad_state.get(link, False)
+        if bad:
+            bad = self._rng.random() >= burst.p_bad_to_good
+        else:
+            bad = self._rng.random() < burst.p_good_to_bad
+        self._bad_state[link] = bad
+        rate = burst.bad_loss_rate if bad else params.packet_error_rate
+        return self._rng.random() < rate
+
+    def _prune(self, now_s: float) -> None:
+        horizon_s = now_s - 2.0 * self.params.latency_s(self.params.max_packet_bytes) - 1.0
+        for vehicle, windows in self._tx_windows.items():
+            if windows and windows[0][1] < horizon_s:
+                self._tx_windows[vehicle] = [w for w in windows if w[1] >= horizon_s]
+        for vehicle, receptions in self._receptions.items():
+            if receptions and receptions[0].end_s < horizon_s:
+                self._receptions[vehicle] = [r for r in receptions if r.end_s >= horizon_s]
+
+    def _count_drop(self, by_source: ChannelCounters, reason: DropReason) -> None:
+        self.counters.dropped[reason.value] += 1
+        by_source.dropped[reason.value] += 1
