@@ -1,0 +1,91 @@
+# Rule: SPARQL reaches a store only through here, and only read-only SELECT and ASK.
+# Updates, CONSTRUCT/DESCRIBE and syntax errors raise ValueError with a message that
+# says what is wrong (the server turns it into an error reply to the client).
+"""Run a read-only SPARQL query on a pyoxigraph Store and return plain Python rows."""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from pyoxigraph import BlankNode, Literal, NamedNode, QueryBoolean, QuerySolutions, Store
+
+from wm_client.vocabulary import ENTITY_NS, ONTOLOGY_NS
+from wm_server.store.rdf_mapping import VECTOR, XSD
+
+MAX_QUERY_CHARS = 20_000
+PREFIXES = {
+    "ont": ONTOLOGY_NS,
+    "id": ENTITY_NS,
+    "rdf": "http://www.w3.org/1999/02/22-rdf-syntax-ns#",
+    "rdfs": "http://www.w3.org/2000/01/rdf-schema#",
+    "xsd": XSD,
+}
+"""Prefixes every query may use without declaring them."""
+
+_UPDATE = re.compile(
+    r"^\s*(?:(?:PREFIX\s+[^\s:]*:\s*<[^>]*>|BASE\s+<[^>]*>)\s*)*"
+    r"(INSERT|DELETE|LOAD|CLEAR|CREATE|DROP|COPY|MOVE|ADD|WITH)\b",
+    re.IGNORECASE,
+)
+_INTEGERS = {XSD + n for n in ("integer", "long", "int", "short", "byte", "nonNegativeInteger",
+                               "positiveInteger", "unsignedLong", "unsignedInt")}
+_FLOATS = {XSD + "double", XSD + "float", XSD + "decimal"}
+
+
+def term_to_python(term: object) -> Any:
+    """A query result term as a plain value: IRIs as strings, typed literals as numbers,
+    booleans or tuples (``ont:vector``), blank nodes as ``"_:id"``."""
+    if isinstance(term, NamedNode):
+        return term.value
+    if isinstance(term, BlankNode):
+        return f"_:{term.value}"
+    if isinstance(term, Literal):
+        datatype = term.datatype.value
+        text = term.value
+        try:
+            if datatype in _INTEGERS:
+                return int(text)
+            if datatype in _FLOATS:
+                return float(text)
+            if datatype == XSD + "boolean":
+                return text in ("true", "1")
+            if datatype == VECTOR.value:
+                return tuple(float(c) for c in text.split(" ")) if text else ()
+        except ValueError:
+            return text
+        return text
+    return str(term)
+
+
+def run_query(store: Store, query: str) -> list[dict[str, Any]]:
+    """Run a SELECT (one dict per solution, unbound variables left out) or an ASK
+    (``[{"ask": bool}]``). Raises ValueError for anything else or a bad query."""
+    if not isinstance(query, str):
+        raise ValueError(f"SPARQL query must be a string, not {type(query).__name__}")
+    if len(query) > MAX_QUERY_CHARS:
+        raise ValueError(f"SPARQL query longer than {MAX_QUERY_CHARS} characters")
+    if _UPDATE.match(query):
+        raise ValueError("SPARQL updates are not allowed: the store answers read-only "
+                         "SELECT and ASK queries only")
+    try:
+        result = store.query(query, prefixes=PREFIXES)
+    except SyntaxError as exc:
+        detail = " ".join(str(exc).split())
+        if len(detail) > 300:
+            detail = detail[:300] + "..."
+        raise ValueError(f"SPARQL syntax error: {detail}") from None
+    if isinstance(result, QueryBoolean):
+        return [{"ask": bool(result)}]
+    if not isinstance(result, QuerySolutions):
+        raise ValueError("only SELECT and ASK queries are allowed (not CONSTRUCT or DESCRIBE)")
+    names = [v.value for v in result.variables]
+    rows: list[dict[str, Any]] = []
+    for solution in result:
+        row: dict[str, Any] = {}
+        for index, name in enumerate(names):
+            term = solution[index]
+            if term is not None:
+                row[name] = term_to_python(term)
+        rows.append(row)
+    return rows
