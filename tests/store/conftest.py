@@ -9,9 +9,9 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
-from wm_server.store import MemoryStore, WorldStore
+from wm_server.store import WorldStore, open_store
 
-BACKENDS = ["memory"]
+BACKENDS = ["memory", "durable"]
 
 
 class Backend:
@@ -27,7 +27,7 @@ class Backend:
         return self.kind != "memory"
 
     def open(self) -> WorldStore:
-        store: WorldStore = MemoryStore()
+        store = open_store(self.dir if self.durable else None)
         self.opened.append(store)
         return store
 

@@ -83,13 +83,19 @@ def test_every_value_type_round_trips(backend: Backend) -> None:
     written = [pv("target/9", "name", v, float(i), "sauv1", i + 1)
                for i, v in enumerate(ROUND_TRIP_VALUES)]
     store.add(written)
-    for current in (store, backend.reopen(store) if backend.durable else store):
+
+    def check(current: WorldStore) -> None:
         got = current.history("target/9", "name")
         assert got == written
+        assert sorted(current.iter_all(), key=lambda v: v.seq) == written
         for a, b in zip(got, written, strict=True):
             assert type(a.value) is type(b.value)
             if isinstance(b.value, float):
                 assert repr(a.value) == repr(b.value)  # keeps the sign of -0.0
+
+    check(store)
+    if backend.durable:
+        check(backend.reopen(store))
 
 
 def test_classes_and_subclass_queries(store: WorldStore) -> None:

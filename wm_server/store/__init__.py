@@ -1,10 +1,20 @@
 # Rule: the store package's front door. Callers pick a backend with open_store() and
 # then talk only to the WorldStore protocol (base.py).
-"""World stores: ``MemoryStore`` (in-process) and the durable on-disk store."""
+"""World stores: ``MemoryStore`` (in-process) and ``DurableStore`` (on disk)."""
 
 from __future__ import annotations
 
+import pathlib
+
 from wm_server.store.base import WorldStore
+from wm_server.store.durable import DurableStore
 from wm_server.store.memory import MemoryStore
 
-__all__ = ["MemoryStore", "WorldStore"]
+__all__ = ["DurableStore", "MemoryStore", "WorldStore", "open_store"]
+
+
+def open_store(data_dir: pathlib.Path | None) -> WorldStore:
+    """A MemoryStore if ``data_dir`` is None, else the DurableStore in that directory."""
+    if data_dir is None:
+        return MemoryStore()
+    return DurableStore(data_dir)

@@ -1,0 +1,269 @@
+# Rule: the durable WorldStore. Every add() is one pyoxigraph transaction (all quads of
+# the batch, its latest links and max-seq records), so a crash never leaves a partial
+# PropertyValue and loses no acked write. Superseded links are removed after the commit;
+# a crash between the two leaves extra links, which open() resolves (the newest wins).
+"""DurableStore: PropertyValues in a pyoxigraph (RocksDB) store in a directory."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import threading
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, Store
+
+from wm_client.model import PropertyValue
+from wm_client.vocabulary import CLASS_NAMES, subclasses
+from wm_server.store import rdf_mapping as rdf
+from wm_server.store.sparql import run_query
+
+_DEFAULT = DefaultGraph()
+_PV_TYPE_COUNT = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv a ont:PropertyValue }"
+
+
+class DurableStore:
+    """A WorldStore on disk under ``data_dir`` (created if missing).
+
+    Latest values, the class of each entity and the highest seq per source are kept in
+    memory (one entry per Attribute/entity/source) and rebuilt at open from the stored
+    ``ont:latestValue`` links and ``ont:maxSequence`` records, so opening does not scan
+    the history. History and ``contains`` read the RDF store directly.
+    """
+
+    def __init__(self, data_dir: pathlib.Path | str) -> None:
+        self.data_dir = pathlib.Path(data_dir)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        self._store: Store | None = Store(str(self.data_dir / "rdf"))
+        self._latest: dict[str, dict[str, PropertyValue]] = {}
+        self._max_seq: dict[str, int] = {}
+        self._class_of: dict[str, str] = {}
+        self._members: dict[str, set[str]] = {}
+        self._count: int | None = None
+        self._load_indexes()
+
+    # -- opening ------------------------------------------------------------------
+
+    def _load_indexes(self) -> None:
+        store = self._db
+        links: dict[NamedNode, list[Quad]] = {}
+        for quad in store.quads_for_pattern(None, rdf.LATEST_VALUE, None, _DEFAULT):
+            if isinstance(quad.subject, NamedNode):
+                links.setdefault(quad.subject, []).append(quad)
+        stale: list[Quad] = []
+        for attr_quads in links.values():
+            best: tuple[PropertyValue, Quad] | None = None
+            for quad in attr_quads:
+                target = quad.object
+                value = self._read_pv(target) if isinstance(target, NamedNode) else None
+                if value is None:
+                    stale.append(quad)
+                elif best is None or rdf.sort_key(value) > rdf.sort_key(best[0]):
+                    if best is not None:
+                        stale.append(best[1])
+                    best = (value, quad)
+                else:
+                    stale.append(quad)
+            if best is not None:
+                self._set_latest(best[0])
+        seqs: dict[str, list[Quad]] = {}
+        for quad in store.quads_for_pattern(None, rdf.MAX_SEQUENCE, None, rdf.META_GRAPH):
+            if isinstance(quad.subject, NamedNode):
+                seqs.setdefault(rdf.source_of(quad.subject), []).append(quad)
+        for source, seq_quads in seqs.items():
+            ordered = sorted(seq_quads, key=_seq_of)
+            self._max_seq[source] = _seq_of(ordered[-1])
+            stale.extend(ordered[:-1])
+        for quad in stale:
+            store.remove(quad)
+
+    # -- writes -------------------------------------------------------------------
+
+    def add(self, values: Iterable[PropertyValue]) -> int:
+        """Store the values not yet held, in one transaction; returns how many were new.
+
+        When this returns the batch survives a process crash (not a power loss: the
+        commit is not fsync'ed; call :meth:`flush` at checkpoints)."""
+        with self._lock:
+            store = self._db
+            batch: dict[tuple[str, int], PropertyValue] = {}
+            for pv in values:
+                fact = (pv.source, pv.seq)
+                if fact not in batch and not self._contains(store, pv.source, pv.seq):
+                    batch[fact] = pv
+            if not batch:
+                return 0
+            quads: list[Quad] = []
+            newest: dict[tuple[str, str], PropertyValue] = {}
+            seqs: dict[str, int] = {}
+            for pv in batch.values():
+                quads.extend(rdf.pv_quads(pv))
+                key = (pv.entity, pv.prop)
+                current = newest.get(key)
+                if current is None:
+                    current = self._latest.get(pv.entity, {}).get(pv.prop)
+                    if current is None:
+                        quads.extend(rdf.attribute_quads(pv.entity, pv.prop))
+                if current is None or rdf.sort_key(pv) > rdf.sort_key(current):
+                    newest[key] = pv
+                elif key not in newest:
+                    newest[key] = current
+                if pv.seq > seqs.get(pv.source, self._max_seq.get(pv.source, 0)):
+                    seqs[pv.source] = pv.seq
+            superseded: list[Quad] = []
+            for (entity, prop), pv in newest.items():
+                old = self._latest.get(entity, {}).get(prop)
+                if old is not pv:
+                    quads.append(rdf.latest_quad(pv))
+                    if old is not None:
+                        superseded.append(rdf.latest_quad(old))
+            for source, seq in seqs.items():
+                quads.append(rdf.max_seq_quad(source, seq))
+                if source in self._max_seq:
+                    superseded.append(rdf.max_seq_quad(source, self._max_seq[source]))
+            store.extend(quads)  # the one transaction: after it the batch is durable
+            for quad in superseded:
+                store.remove(quad)
+            for pv in newest.values():
+                self._set_latest(pv)
+            self._max_seq.update(seqs)
+            if self._count is not None:
+                self._count += len(batch)
+            return len(batch)
+
+    def _set_latest(self, pv: PropertyValue) -> None:
+        self._latest.setdefault(pv.entity, {})[pv.prop] = pv
+        if pv.prop == "type" and isinstance(pv.value, str):
+            old = self._class_of.get(pv.entity)
+            if old != pv.value:
+                if old is not None:
+                    self._members[old].discard(pv.entity)
+                self._class_of[pv.entity] = pv.value
+                self._members.setdefault(pv.value, set()).add(pv.entity)
+
+    def flush(self) -> None:
+        """Force the written data to disk (a power-loss checkpoint)."""
+        with self._lock:
+            self._db.flush()
+
+    # -- reads --------------------------------------------------------------------
+
+    @property
+    def _db(self) -> Store:
+        store = self._store
+        if store is None:
+            raise RuntimeError(f"the store at {self.data_dir} is closed")
+        return store
+
+    @staticmethod
+    def _contains(store: Store, source: str, seq: int) -> bool:
+        return Quad(rdf.pv_node(source, seq), rdf.RDF_TYPE, rdf.PROPERTY_VALUE, _DEFAULT) in store
+
+    def _read_pv(self, node: NamedNode) -> PropertyValue | None:
+        return rdf.pv_from_quads(self._db.quads_for_pattern(node, None, None, _DEFAULT))
+
+    def contains(self, source: str, seq: int) -> bool:
+        """True if the PropertyValue (source, seq) is stored."""
+        return self._contains(self._db, source, seq)
+
+    def latest(self, entity: str, prop: str) -> PropertyValue | None:
+        """Newest value of the Attribute by (timestamp_s, source, seq), from memory."""
+        by_prop = self._latest.get(entity)
+        return None if by_prop is None else by_prop.get(prop)
+
+    def history(
+        self, entity: str, prop: str, start_s: float | None = None, end_s: float | None = None
+    ) -> list[PropertyValue]:
+        """Values of the Attribute with ``start_s <= timestamp_s <= end_s``, oldest first."""
+        store = self._db
+        attr = rdf.attribute_node(entity, prop)
+        out: list[PropertyValue] = []
+        for quad in store.quads_for_pattern(None, rdf.OF_ATTRIBUTE, attr, _DEFAULT):
+            subject = quad.subject
+            if not isinstance(subject, NamedNode):
+                continue
+            if start_s is not None or end_s is not None:
+                t = _timestamp_of(store, subject)
+                if t is None or (start_s is not None and t < start_s) or (
+                        end_s is not None and t > end_s):
+                    continue
+            value = self._read_pv(subject)
+            if value is not None:
+                out.append(value)
+        out.sort(key=rdf.sort_key)
+        return out
+
+    def entity_class(self, entity: str) -> str | None:
+        """The entity's most specific class (latest ``type`` value), if known."""
+        return self._class_of.get(entity)
+
+    def entities_of(self, cls: str) -> list[str]:
+        """Ids of entities whose class is ``cls`` or a subclass, sorted."""
+        names = subclasses(cls) if cls in CLASS_NAMES else (cls,)
+        found: set[str] = set()
+        with self._lock:
+            for name in names:
+                found.update(self._members.get(name, ()))
+        return sorted(found)
+
+    def latest_of_entity(self, entity: str) -> dict[str, PropertyValue]:
+        """Latest value of each property of ``entity``."""
+        with self._lock:
+            return dict(self._latest.get(entity, {}))
+
+    def max_seq(self, source: str) -> int:
+        """Highest seq stored from ``source`` (0 if none)."""
+        return self._max_seq.get(source, 0)
+
+    def iter_all(self) -> Iterator[PropertyValue]:
+        """Every stored PropertyValue, read from disk as the iterator advances."""
+        store = self._db
+        for quad in store.quads_for_pattern(None, rdf.RDF_TYPE, rdf.PROPERTY_VALUE, _DEFAULT):
+            if isinstance(quad.subject, NamedNode):
+                value = self._read_pv(quad.subject)
+                if value is not None:
+                    yield value
+
+    def count(self) -> int:
+        """How many PropertyValues are stored (counted once, then kept up to date)."""
+        with self._lock:
+            if self._count is None:
+                rows = run_query(self._db, _PV_TYPE_COUNT)
+                self._count = int(rows[0]["n"])
+            return self._count
+
+    def sparql(self, query: str) -> list[dict[str, Any]]:
+        """Read-only SELECT/ASK over the default graph (see ``wm_server.store.sparql``)."""
+        return run_query(self._db, query)
+
+    def size_bytes(self) -> int:
+        """Bytes of all files under the data directory."""
+        total = 0
+        for root, _dirs, files in os.walk(self.data_dir):
+            for name in files:
+                try:
+                    total += os.path.getsize(os.path.join(root, name))
+                except OSError:
+                    continue  # a RocksDB file compacted away while we walked
+        return total
+
+    def close(self) -> None:
+        """Flush and release the store (and its directory lock); idempotent."""
+        with self._lock:
+            if self._store is not None:
+                self._store.flush()
+                self._store = None
+
+
+def _seq_of(quad: Quad) -> int:
+    obj = quad.object
+    return int(obj.value) if isinstance(obj, Literal) else 0
+
+
+def _timestamp_of(store: Store, node: NamedNode) -> float | None:
+    for quad in store.quads_for_pattern(node, rdf.HAS_TIMESTAMP, None, _DEFAULT):
+        if isinstance(quad.object, Literal):
+            return float(quad.object.value)
+    return None
