@@ -1,0 +1,250 @@
+# Rule: the one module that imports zenoh. Everything else (server daemon, client, proxy,
+# link driver) opens sessions, serves, queries, publishes and subscribes through here, in
+# bytes and plain strings. Callbacks handed to this module run on a Zenoh thread: they
+# must be quick and must never call back into the session (hand work to a queue).
+"""A thin, typed adapter over eclipse-zenoh 1.x for the auvwm processes."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import queue
+import re
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import zenoh
+
+Mode = Literal["peer", "client", "router"]
+_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
+
+
+class TransportError(ConnectionError):
+    """A session could not be opened or used (e.g. nothing listens at the endpoint)."""
+
+
+def check_endpoint(endpoint: str) -> str:
+    """Return ``endpoint`` if it looks like ``tcp/127.0.0.1:7447``; raise ValueError."""
+    if not isinstance(endpoint, str) or not _ENDPOINT.match(endpoint):
+        raise ValueError(f"endpoint {endpoint!r} is not of the form 'tcp/<host>:<port>'")
+    return endpoint
+
+
+def session_config(
+    *, mode: Mode, listen: Sequence[str] = (), connect: Sequence[str] = (),
+    connect_timeout_s: float | None = None,
+) -> zenoh.Config:
+    """A Zenoh config with multicast scouting off, so sessions only meet when told to."""
+    for endpoint in (*listen, *connect):
+        check_endpoint(endpoint)
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/gossip/enabled", "false")
+    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if connect_timeout_s is not None:
+        config.insert_json5("connect/timeout_ms", json.dumps(int(connect_timeout_s * 1000)))
+    return config
+
+
+class Closeable:
+    """Something declared on a session that can be undeclared (idempotent)."""
+
+    def __init__(self, undeclare: Callable[[], object]) -> None:
+        self._undeclare: Callable[[], object] | None = undeclare
+
+    def close(self) -> None:
+        """Undeclare it; later calls do nothing."""
+        undeclare, self._undeclare = self._undeclare, None
+        if undeclare is not None:
+            # A ZError means the session was closed first: nothing is left to undeclare.
+            with contextlib.suppress(zenoh.ZError):
+                undeclare()
+
+
+class IncomingQuery:
+    """A query a served key received; reply exactly once with :meth:`reply` (or drop it)."""
+
+    def __init__(self, query: zenoh.Query, reply_key: str) -> None:
+        self._query: Any = query  # zenoh's stubs leave drop() untyped
+        self.key = str(query.key_expr)
+        self.reply_key = reply_key
+        payload = query.payload
+        self.payload = b"" if payload is None else payload.to_bytes()
+
+    def reply(self, data: bytes) -> None:
+        """Send ``data`` as the answer and finish the query."""
+        query, self._query = self._query, None
+        if query is None:
+            raise RuntimeError("query already answered")
+        try:
+            query.reply(self.reply_key, data)
+        finally:
+            query.drop()
+
+    def drop(self) -> None:
+        """Finish the query without answering (the querier sees no reply)."""
+        query, self._query = self._query, None
+        if query is not None:
+            query.drop()
+
+
+@dataclass(frozen=True, slots=True)
+class QueryResult:
+    """What a query got back: payloads of the answers, of the error answers, and the time."""
+
+    replies: tuple[bytes, ...]
+    errors: tuple[bytes, ...]
+    elapsed_s: float
+
+
+class SampleQueue:
+    """Samples of a subscription, buffered for a consumer thread; newest dropped when full."""
+
+    def __init__(self, maxsize: int) -> None:
+        self._queue: queue.Queue[tuple[str, bytes] | None] = queue.Queue(maxsize)
+        self.dropped = 0
+        self.closer: Closeable | None = None
+
+    def _offer(self, key: str, payload: bytes) -> None:
+        try:
+            self._queue.put_nowait((key, payload))
+        except queue.Full:
+            self.dropped += 1
+
+    def get(self, timeout_s: float | None = None) -> tuple[str, bytes] | None:
+        """The next ``(key, payload)``, or None on timeout or after :meth:`close`."""
+        try:
+            return self._queue.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        """Stop the subscription and wake a consumer blocked in :meth:`get`."""
+        if self.closer is not None:
+            self.closer.close()
+        with contextlib.suppress(queue.Full):
+            self._queue.put_nowait(None)
+
+
+class Session:
+    """An open Zenoh session. Use as a context manager, or call :meth:`close`."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self._session: Any = session  # zenoh's stubs leave close() untyped
+        self._lock = threading.Lock()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+
+    @classmethod
+    def open(
+        cls, *, mode: Mode, listen: Sequence[str] = (), connect: Sequence[str] = (),
+        connect_timeout_s: float | None = None,
+    ) -> Session:
+        """Open a session; TransportError if it cannot listen or connect."""
+        config = session_config(mode=mode, listen=listen, connect=connect,
+                                connect_timeout_s=connect_timeout_s)
+        try:
+            return cls(zenoh.open(config))
+        except zenoh.ZError as exc:
+            raise TransportError(str(exc).split(" at /")[0]) from None
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    @property
+    def closed(self) -> bool:
+        """True once the session is closed."""
+        return bool(self._session.is_closed())
+
+    def connected(self) -> int:
+        """How many routers and peers this session is connected to now."""
+        info = self._session.info
+        return len(info.routers_zid()) + len(info.peers_zid())
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if not self._session.is_closed():
+            self._session.close()
+
+    # ------------------------------------------------------------- publish/subscribe
+    def put(self, key: str, payload: bytes) -> None:
+        """Publish ``payload`` on ``key`` (a publisher per key is kept and reused)."""
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            with self._lock:
+                publisher = self._publishers.get(key)
+                if publisher is None:
+                    if len(self._publishers) > 4096:
+                        self._publishers.clear()
+                    publisher = self._session.declare_publisher(key)
+                    self._publishers[key] = publisher
+        publisher.put(payload)
+
+    def put_once(self, key: str, payload: bytes) -> None:
+        """Publish on ``key`` without keeping a publisher (for keys used once)."""
+        self._session.put(key, payload)
+
+    def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> Closeable:
+        """Call ``callback(key, payload)`` for each sample; it runs on a Zenoh thread."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        subscriber = self._session.declare_subscriber(key_expr, on_sample)
+        return Closeable(subscriber.undeclare)
+
+    def subscribe_queue(self, key_expr: str | Sequence[str], maxsize: int = 10_000) -> SampleQueue:
+        """Subscribe to one or several key expressions into one :class:`SampleQueue`."""
+        sink = SampleQueue(maxsize)
+        keys = [key_expr] if isinstance(key_expr, str) else list(key_expr)
+        closers = [self.subscribe(k, sink._offer) for k in keys]
+
+        def close_all() -> None:
+            for closer in closers:
+                closer.close()
+
+        sink.closer = Closeable(close_all)
+        return sink
+
+    # ------------------------------------------------------------- query/reply
+    def serve(self, key: str, handler: Callable[[IncomingQuery], None]) -> Closeable:
+        """Declare a queryable on ``key``; ``handler`` gets each query on a Zenoh thread.
+
+        The handler should queue the query for a worker, which calls ``reply``.
+        """
+
+        def on_query(query: zenoh.Query) -> None:
+            incoming = IncomingQuery(query, key)
+            try:
+                handler(incoming)
+            except Exception:
+                incoming.drop()
+                raise
+
+        queryable = self._session.declare_queryable(key, on_query, complete=True)
+        return Closeable(queryable.undeclare)
+
+    def query(self, key: str, payload: bytes, timeout_s: float) -> QueryResult:
+        """Send a query carrying ``payload`` and wait for every answer (or the timeout)."""
+        started = time.perf_counter()
+        try:
+            replies = self._session.get(key, payload=payload, timeout=timeout_s)
+            ok: list[bytes] = []
+            errors: list[bytes] = []
+            for reply in replies:
+                sample = reply.ok
+                if sample is not None:
+                    ok.append(sample.payload.to_bytes())
+                else:
+                    error: Any = reply.err
+                    errors.append(b"" if error is None else error.payload.to_bytes())
+        except zenoh.ZError as exc:
+            raise TransportError(str(exc).split(" at /")[0]) from None
+        return QueryResult(tuple(ok), tuple(errors), time.perf_counter() - started)

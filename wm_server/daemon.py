@@ -1,0 +1,264 @@
+# Rule: the live driver of one vehicle's WorldModelService. It owns the process's
+# resources (store, Zenoh session, worker thread, signal handlers) and nothing else: Zenoh
+# callbacks only queue queries, one worker runs them against the service in order, and
+# SIGINT/SIGTERM close the session and the store and exit 0.
+"""The ``auvwm server`` daemon: a vehicle's world model served over Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import queue
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from types import FrameType, ModuleType
+from typing import Protocol
+
+from wm_client.clock import Clock, MissionClock
+from wm_client.model import PropertyValue, check_vehicle_id
+from wm_client.transport import Closeable, IncomingQuery, Session, TransportError
+from wm_server.notifications import change_key
+from wm_server.requests import OPS
+from wm_server.service import WorldModelService
+
+LOG = logging.getLogger("wm_server.daemon")
+QUEUE_LIMIT = 10_000
+
+
+class Stoppable(Protocol):
+    """Anything started alongside the server that must be closed on shutdown."""
+
+    def close(self) -> None:
+        """Release it."""
+        ...
+
+
+ExtraStartup = Callable[[WorldModelService, Session, Clock], Stoppable | None]
+"""Hook for the live link driver: called once the service and session are up; what it
+returns is closed (before the session) at shutdown."""
+
+
+class JsonLogFormatter(logging.Formatter):
+    """One JSON object per line: time, level, logger, message (and the traceback)."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        entry: dict[str, object] = {
+            "ts": round(record.created, 6),
+            "level": record.levelname.lower(),
+            "logger": record.name,
+            "msg": record.getMessage(),
+        }
+        for field in ("vehicle", "endpoint", "op", "duration_s"):
+            if hasattr(record, field):
+                entry[field] = getattr(record, field)
+        if record.exc_info:
+            entry["traceback"] = self.formatException(record.exc_info)
+        return json.dumps(entry, default=str)
+
+
+def configure_logging(level: str) -> None:
+    """Send structured logs to stderr at ``level``."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(JsonLogFormatter())
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(level.upper())
+
+
+def add_server_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``auvwm server``."""
+    parser.add_argument("--vehicle", required=True, help="this vehicle's id, e.g. iauv1")
+    parser.add_argument("--data-dir", required=True, help="directory of the durable store")
+    parser.add_argument("--listen", required=True,
+                        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--prefix", default="auvwm", help="first chunk of every key")
+    parser.add_argument("--log-level", default="info",
+                        choices=["debug", "info", "warning", "error"])
+    parser.add_argument("--mission-start", type=float, default=None, metavar="EPOCH",
+                        help="wall-clock epoch seconds of mission time 0 (default: now)")
+    parser.add_argument("--time-scale", type=float, default=1.0, metavar="K",
+                        help="mission seconds per wall second")
+    parser.add_argument("--max-request-bytes", type=int, default=1_048_576)
+
+
+class RequestWorker:
+    """Runs queued queries against the service, one at a time, on its own thread."""
+
+    def __init__(self, service: WorldModelService) -> None:
+        self.service = service
+        self._queue: queue.Queue[tuple[str, IncomingQuery] | None] = queue.Queue(QUEUE_LIMIT)
+        self._thread = threading.Thread(target=self._loop, name="wm-requests", daemon=True)
+        self.rejected_busy = 0
+
+    def start(self) -> None:
+        """Start the worker thread."""
+        self._thread.start()
+
+    def submit(self, op: str, query: IncomingQuery) -> None:
+        """Queue a query (called on a Zenoh thread; never blocks)."""
+        try:
+            self._queue.put_nowait((op, query))
+        except queue.Full:
+            self.rejected_busy += 1
+            query.drop()
+
+    def _loop(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            op, query = item
+            started = time.perf_counter()
+            reply = self.service.handle_request(op, query.payload)
+            try:
+                query.reply(reply)
+            except Exception:
+                LOG.exception("could not send the reply to a %s query", op)
+            LOG.debug("served %s", op,
+                      extra={"op": op, "duration_s": round(time.perf_counter() - started, 6)})
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Finish the queued queries and stop the thread."""
+        self._queue.put(None)
+        self._thread.join(timeout_s)
+
+
+class ChangePublisher:
+    """Publishes each stored PropertyValue on its change key."""
+
+    def __init__(self, service: WorldModelService, session: Session, prefix: str) -> None:
+        self._service = service
+        self._session = session
+        self._prefix = prefix
+        self.errors = 0
+
+    def __call__(self, pv: PropertyValue) -> None:
+        from wm_client.wire import encode_pv, pack
+
+        key = change_key(self._prefix, self._service.vehicle,
+                         self._service.entity_class(pv.entity), pv)
+        try:
+            self._session.put(key, pack(encode_pv(pv)))
+        except Exception:
+            self.errors += 1
+            LOG.exception("could not publish a change on %s", key)
+
+
+def link_driver_module() -> ModuleType | None:
+    """``wm_server.link_driver`` if it is installed, else None.
+
+    The live link plugs in here without editing this file: the module may define
+    ``add_link_arguments(parser)`` (called by ``auvwm server``'s argument set-up) and
+    ``start_link(args, service, session, clock) -> Stoppable | None`` (called at start-up;
+    returns None when no ``--link`` option asked for a link).
+    """
+    try:
+        return importlib.import_module("wm_server.link_driver")
+    except ModuleNotFoundError as exc:
+        if exc.name == "wm_server.link_driver":
+            return None
+        raise
+
+
+def _default_link_startup(args: argparse.Namespace) -> ExtraStartup | None:
+    module = link_driver_module()
+    start = getattr(module, "start_link", None) if module is not None else None
+    if start is None:
+        return None
+
+    def startup(service: WorldModelService, session: Session, clock: Clock) -> Stoppable | None:
+        result: Stoppable | None = start(args, service, session, clock)
+        return result
+
+    return startup
+
+
+def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = None) -> int:
+    """Run the daemon until SIGINT/SIGTERM; returns the exit code.
+
+    ``extra_startup(service, session, clock)`` (e.g. the live link driver) runs once the
+    service answers; the object it returns is closed at shutdown, before the session.
+    """
+    configure_logging(args.log_level)
+    from wm_server.store import open_store
+
+    try:
+        vehicle = check_vehicle_id(args.vehicle)
+        clock = MissionClock(args.mission_start, args.time_scale)
+    except ValueError as exc:
+        LOG.error("bad arguments: %s", exc)
+        return 2
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        LOG.info("signal %s: shutting down", signal.Signals(signum).name)
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+
+    started = time.perf_counter()
+    store = open_store(args.data_dir)
+    try:
+        service = WorldModelService(vehicle, store, clock=clock,
+                                    max_request_bytes=args.max_request_bytes)
+        try:
+            session = Session.open(mode="peer", listen=[args.listen])
+        except (TransportError, ValueError) as exc:
+            LOG.error("cannot listen on %s: %s", args.listen, exc)
+            return 1
+        try:
+            return _serve(args, service, session, clock, stop, started, extra_startup)
+        finally:
+            session.close()
+    finally:
+        store.close()
+        LOG.info("store closed")
+
+
+def _submitter(worker: RequestWorker, op: str) -> Callable[[IncomingQuery], None]:
+    def submit(query: IncomingQuery) -> None:
+        worker.submit(op, query)
+
+    return submit
+
+
+def _serve(
+    args: argparse.Namespace, service: WorldModelService, session: Session, clock: Clock,
+    stop: threading.Event, started: float, extra_startup: ExtraStartup | None,
+) -> int:
+    worker = RequestWorker(service)
+    worker.start()
+    publisher = ChangePublisher(service, session, args.prefix)
+    subscription = service.subscribe(publisher)
+    base = f"{args.prefix}/{service.vehicle}/wm"
+    served: list[Closeable] = []
+    extra: Stoppable | None = None
+    try:
+        for op in OPS:
+            served.append(session.serve(f"{base}/{op}", _submitter(worker, op)))
+        hook = extra_startup if extra_startup is not None else _default_link_startup(args)
+        if hook is not None:
+            extra = hook(service, session, clock)
+        LOG.info("serving %s on %s (%d values, ready in %.3f s)", base, args.listen,
+                 service.store.count(), time.perf_counter() - started,
+                 extra={"vehicle": service.vehicle, "endpoint": args.listen})
+        while not stop.wait(0.5):
+            pass
+    finally:
+        for closer in served:
+            closer.close()
+        worker.stop()
+        subscription.cancel()
+        if extra is not None:
+            try:
+                extra.close()
+            except Exception:
+                LOG.exception("extra startup object failed to close")
+    LOG.info("stopped", extra={"vehicle": service.vehicle})
+    return 0

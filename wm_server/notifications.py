@@ -1,0 +1,121 @@
+# Rule: who is told about new PropertyValues. Subscribers register a filter (entity, class,
+# property) and a callback; the service hands over each stored batch once. A failing
+# callback is logged and counted, never allowed to break the write that triggered it.
+"""Change notifications: in-process subscriptions and the Zenoh change-key layout."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from wm_client.model import PropertyValue, check_entity_id
+from wm_client.vocabulary import check_class, is_subclass, property_term
+
+LOG = logging.getLogger("wm_server.notifications")
+UNKNOWN_CLASS = "Unknown"
+"""The class segment of a change key when the entity's class is not (yet) known."""
+
+ChangeCallback = Callable[[PropertyValue], None]
+
+
+def change_key(prefix: str, vehicle: str, entity_class: str | None, pv: PropertyValue) -> str:
+    """``<prefix>/<vehicle>/wm/changes/<class>/<entity-kind>/<entity-name>/<prop>``."""
+    kind, name = pv.entity.split("/", 1)
+    cls = entity_class or UNKNOWN_CLASS
+    return f"{prefix}/{vehicle}/wm/changes/{cls}/{kind}/{name}/{pv.prop}"
+
+
+@dataclass(frozen=True, slots=True)
+class ChangeFilter:
+    """Which changes a subscriber wants; None matches anything.
+
+    ``cls`` matches the entity's class or any subclass of it.
+    """
+
+    entity: str | None = None
+    cls: str | None = None
+    prop: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.entity is not None:
+            check_entity_id(self.entity)
+        if self.cls is not None:
+            check_class(self.cls)
+        if self.prop is not None:
+            property_term(self.prop)
+
+    def matches(self, pv: PropertyValue, entity_class: str | None) -> bool:
+        """True if ``pv`` (of an entity of ``entity_class``) passes this filter."""
+        if self.entity is not None and pv.entity != self.entity:
+            return False
+        if self.prop is not None and pv.prop != self.prop:
+            return False
+        if self.cls is not None:
+            return entity_class is not None and is_subclass(entity_class, self.cls)
+        return True
+
+
+class Subscription:
+    """A registered interest in changes; ``cancel()`` stops further callbacks."""
+
+    def __init__(self, hub: NotificationHub, change_filter: ChangeFilter,
+                 callback: ChangeCallback) -> None:
+        self._hub = hub
+        self.filter = change_filter
+        self.callback = callback
+        self.active = True
+
+    def cancel(self) -> None:
+        """Stop receiving changes; safe to call more than once."""
+        self.active = False
+        self._hub.remove(self)
+
+
+class NotificationHub:
+    """Holds subscriptions and delivers each stored batch to the matching ones."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._subscriptions: list[Subscription] = []
+        self.delivered = 0
+        self.callback_errors = 0
+
+    def add(self, change_filter: ChangeFilter, callback: ChangeCallback) -> Subscription:
+        """Register ``callback`` for changes passing ``change_filter``."""
+        subscription = Subscription(self, change_filter, callback)
+        with self._lock:
+            self._subscriptions.append(subscription)
+        return subscription
+
+    def remove(self, subscription: Subscription) -> None:
+        """Forget ``subscription`` (no error if it is already gone)."""
+        with self._lock:
+            if subscription in self._subscriptions:
+                self._subscriptions.remove(subscription)
+
+    def __len__(self) -> int:
+        return len(self._subscriptions)
+
+    def publish(self, values: Sequence[PropertyValue],
+                class_of: Callable[[str], str | None]) -> None:
+        """Call every matching subscriber once per value, in order."""
+        with self._lock:
+            subscriptions = list(self._subscriptions)
+        if not subscriptions or not values:
+            return
+        classes: dict[str, str | None] = {}
+        for pv in values:
+            if pv.entity not in classes:
+                classes[pv.entity] = class_of(pv.entity)
+            entity_class = classes[pv.entity]
+            for subscription in subscriptions:
+                if not subscription.active or not subscription.filter.matches(pv, entity_class):
+                    continue
+                try:
+                    subscription.callback(pv)
+                    self.delivered += 1
+                except Exception:
+                    self.callback_errors += 1
+                    LOG.exception("change subscriber failed on %s %s", pv.entity, pv.prop)

@@ -1,0 +1,322 @@
+# Rule: the one place that writes a vehicle's world model. Every value is checked against
+# the vocabulary before it is stored, gets this vehicle's next sequence number, is
+# announced to subscribers and handed to the sync core. Bad input is refused with a reason
+# (InvalidKnowledge) and never changes what is stored; time comes from the injected clock.
+"""WorldModelService: validation, sequence numbers, notifications and link hooks."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+from wm_client.api import EntityState
+from wm_client.clock import Clock
+from wm_client.interest import Interest
+from wm_client.model import (
+    InvalidKnowledge,
+    NewValue,
+    PropertyValue,
+    check_entity_id,
+    check_timestamp,
+    check_vehicle_id,
+    coerce_value,
+)
+from wm_client.vocabulary import (
+    CLASS_NAMES,
+    check_class,
+    is_subclass,
+    property_term,
+)
+from wm_server.notifications import ChangeCallback, ChangeFilter, NotificationHub, Subscription
+from wm_server.store.base import WorldStore
+from wm_server.sync.api import LinkSync
+
+LOG = logging.getLogger("wm_server.service")
+
+
+def _item(index: int, entity: object, prop: object) -> str:
+    return f"values[{index}] ({entity} {prop})"
+
+
+class WorldModelService:
+    """A vehicle's world model: the typed operations of ``WorldModel`` plus link hooks.
+
+    Thread-safe: one lock serialises store access, so the daemon's request worker, the
+    link driver and in-process clients may call it from different threads.
+    """
+
+    def __init__(
+        self,
+        vehicle: str,
+        store: WorldStore,
+        *,
+        clock: Clock,
+        sync: LinkSync | None = None,
+        max_request_bytes: int = 1_048_576,
+    ) -> None:
+        self.vehicle = check_vehicle_id(vehicle)
+        self.store = store
+        self.clock = clock
+        self.max_request_bytes = max_request_bytes
+        self._lock = threading.RLock()
+        self._hub = NotificationHub()
+        self._next_seq = store.max_seq(vehicle) + 1
+        self._started_s = clock.now_s()
+        self.sync: LinkSync | None = None
+        self.counters: dict[str, int] = {
+            "asserted": 0, "link_packets_in": 0, "link_values_new": 0,
+            "link_values_rejected": 0, "link_errors": 0, "link_packets_out": 0,
+        }
+        self.requests_by_op: dict[str, int] = {}
+        self.errors_by_code: dict[str, int] = {}
+        if sync is not None:
+            self.attach_sync(sync)
+
+    # ----------------------------------------------------------------- sync wiring
+    def attach_sync(self, sync: LinkSync) -> None:
+        """Connect a sync core (once) and tell it everything already stored."""
+        with self._lock:
+            if self.sync is not None:
+                raise RuntimeError("a sync core is already attached")
+            self.sync = sync
+            sync.on_stored(list(self.store.iter_all()), self.clock.now_s())
+
+    @property
+    def next_seq(self) -> int:
+        """The sequence number the next local value will get."""
+        return self._next_seq
+
+    # ----------------------------------------------------------------- writes
+    def assert_values(self, values: Sequence[NewValue]) -> list[PropertyValue]:
+        """Validate and store ``values`` atomically; return them with source and seq.
+
+        Raises InvalidKnowledge naming the first offending item; then nothing is stored.
+        """
+        with self._lock:
+            batch_classes: dict[str, str] = {}
+            checked: list[tuple[str, str, Any, float]] = []
+            for index, nv in enumerate(values):
+                if not isinstance(nv, NewValue):
+                    raise InvalidKnowledge(f"values[{index}] is not a NewValue")
+                where = _item(index, nv.entity, nv.prop)
+                try:
+                    check_entity_id(nv.entity)
+                    term = property_term(nv.prop)
+                    value = coerce_value(nv.value, term.value_type, vector_len=term.vector_len)
+                    timestamp_s = check_timestamp(nv.timestamp_s)
+                    if nv.prop == "type":
+                        assert isinstance(value, str)
+                        check_class(value)
+                        batch_classes[nv.entity] = value
+                except InvalidKnowledge as exc:
+                    raise InvalidKnowledge(f"{where}: {exc}") from None
+                checked.append((nv.entity, nv.prop, value, timestamp_s))
+            for index, (entity, prop, _value, _t) in enumerate(checked):
+                cls = batch_classes.get(entity) or self.store.entity_class(entity)
+                if cls is None:
+                    raise InvalidKnowledge(
+                        f"{_item(index, entity, prop)}: the class of {entity} is not known; "
+                        "assert its 'type' first or in the same batch"
+                    )
+                domain = property_term(prop).domain
+                if cls not in CLASS_NAMES or not is_subclass(cls, domain):
+                    raise InvalidKnowledge(
+                        f"{_item(index, entity, prop)}: property {prop!r} applies to {domain}, "
+                        f"but {entity} is a {cls}"
+                    )
+            first = self._next_seq
+            stored = [
+                PropertyValue(entity, prop, value, timestamp_s, self.vehicle, first + i)
+                for i, (entity, prop, value, timestamp_s) in enumerate(checked)
+            ]
+            if not stored:
+                return []
+            self.store.add(stored)
+            self._next_seq = first + len(stored)
+            self.counters["asserted"] += len(stored)
+            self._after_store(stored)
+            return stored
+
+    def _after_store(self, stored: list[PropertyValue]) -> None:
+        self._hub.publish(stored, self.store.entity_class)
+        if self.sync is not None:
+            try:
+                self.sync.on_stored(stored, self.clock.now_s())
+            except Exception:
+                self.counters["link_errors"] += 1
+                LOG.exception("sync core failed in on_stored")
+
+    # ----------------------------------------------------------------- reads
+    def latest(self, entity: str, prop: str) -> PropertyValue | None:
+        """The newest value of an Attribute, or None."""
+        check_entity_id(entity)
+        property_term(prop)
+        with self._lock:
+            return self.store.latest(entity, prop)
+
+    def history(
+        self, entity: str, prop: str, start_s: float | None = None, end_s: float | None = None
+    ) -> list[PropertyValue]:
+        """Values of an Attribute with start_s <= timestamp_s <= end_s, oldest first."""
+        check_entity_id(entity)
+        property_term(prop)
+        if start_s is not None:
+            start_s = check_timestamp(start_s)
+        if end_s is not None:
+            end_s = check_timestamp(end_s)
+        with self._lock:
+            return self.store.history(entity, prop, start_s, end_s)
+
+    def entity_class(self, entity: str) -> str | None:
+        """The entity's most specific class, if known."""
+        with self._lock:
+            return self.store.entity_class(entity)
+
+    def entities(self, cls: str) -> list[EntityState]:
+        """Every entity of ``cls`` or a subclass, with its latest values, sorted by id."""
+        check_class(cls)
+        with self._lock:
+            out: list[EntityState] = []
+            for entity in sorted(self.store.entities_of(cls)):
+                entity_cls = self.store.entity_class(entity) or cls
+                out.append(EntityState(entity, entity_cls, self.store.latest_of_entity(entity)))
+            return out
+
+    def sparql(self, query: str) -> list[dict[str, Any]]:
+        """A read-only SPARQL SELECT; InvalidKnowledge on a syntax error or an update."""
+        if not isinstance(query, str):
+            raise InvalidKnowledge("a SPARQL query must be a string")
+        with self._lock:
+            try:
+                return self.store.sparql(query)
+            except ValueError as exc:
+                raise InvalidKnowledge(f"SPARQL query refused: {exc}") from None
+
+    # ----------------------------------------------------------------- interests, stats
+    def declare_interest(self, interests: Sequence[Interest]) -> None:
+        """Replace what this vehicle asks its peers for (passed to the sync core)."""
+        for index, interest in enumerate(interests):
+            if not isinstance(interest, Interest):
+                raise InvalidKnowledge(f"interests[{index}] is not an Interest")
+        with self._lock:
+            if self.sync is not None:
+                self.sync.set_local_interests(list(interests), self.clock.now_s())
+
+    def stats(self) -> dict[str, Any]:
+        """Counters: values stored, entities by class, own seq, uptime, store bytes, sync."""
+        with self._lock:
+            by_class: dict[str, int] = {}
+            for entity in self.store.entities_of("Entity"):
+                cls = self.store.entity_class(entity) or "Entity"
+                by_class[cls] = by_class.get(cls, 0) + 1
+            out: dict[str, Any] = {
+                "vehicle": self.vehicle,
+                "values_stored": self.store.count(),
+                "entities_by_class": dict(sorted(by_class.items())),
+                "own_seq": self._next_seq - 1,
+                "uptime_s": self.clock.now_s() - self._started_s,
+                "now_s": self.clock.now_s(),
+                "store_bytes": self.store.size_bytes(),
+                "subscribers": len(self._hub),
+                "notify_errors": self._hub.callback_errors,
+                "service": dict(self.counters),
+                "requests_by_op": dict(self.requests_by_op),
+                "errors_by_code": dict(self.errors_by_code),
+            }
+            if self.sync is not None:
+                try:
+                    out["sync"] = self.sync.stats()
+                    out["peers_heard"] = self.sync.peers_heard()
+                except Exception:
+                    LOG.exception("sync core failed in stats")
+                    out["sync"] = {"error": "sync core failed to report"}
+            return out
+
+    # ----------------------------------------------------------------- subscriptions
+    def subscribe(
+        self,
+        callback: ChangeCallback,
+        *,
+        entity: str | None = None,
+        cls: str | None = None,
+        prop: str | None = None,
+    ) -> Subscription:
+        """Call ``callback(pv)`` for every newly stored value passing the filter.
+
+        The callback runs on the thread that stored the value, while the service lock is
+        held: it must be quick and must not block on another thread using the service.
+        """
+        return self._hub.add(ChangeFilter(entity, cls, prop), callback)
+
+    # ----------------------------------------------------------------- link hooks
+    def link_packet(self, now_s: float, max_bytes: int) -> bytes | None:
+        """The packet to send in this vehicle's slot now, if the sync core has one."""
+        with self._lock:
+            if self.sync is None:
+                return None
+            try:
+                packet = self.sync.packet_to_send(now_s, max_bytes)
+            except Exception:
+                self.counters["link_errors"] += 1
+                LOG.exception("sync core failed in packet_to_send")
+                return None
+            if packet is not None:
+                self.counters["link_packets_out"] += 1
+            return packet
+
+    def link_receive(self, data: bytes, now_s: float) -> int:
+        """Take a packet off the link; store the new values it carries; return how many.
+
+        Never raises: a bad packet is dropped and counted by the sync core, and a value
+        that breaks the data model is dropped and counted here.
+        """
+        with self._lock:
+            self.counters["link_packets_in"] += 1
+            if self.sync is None:
+                return 0
+            try:
+                received = self.sync.receive_packet(bytes(data), now_s)
+                fresh: list[PropertyValue] = []
+                seen: set[tuple[str, int]] = set()
+                for pv in received:
+                    if not _valid_link_value(pv):
+                        self.counters["link_values_rejected"] += 1
+                        continue
+                    if pv.fact_id in seen or self.store.contains(pv.source, pv.seq):
+                        continue
+                    seen.add(pv.fact_id)
+                    fresh.append(pv)
+                if not fresh:
+                    return 0
+                self.store.add(fresh)
+            except Exception:
+                self.counters["link_errors"] += 1
+                LOG.exception("failed to take a packet off the link")
+                return 0
+            self.counters["link_values_new"] += len(fresh)
+            self._after_store(fresh)
+            return len(fresh)
+
+    # ----------------------------------------------------------------- request form
+    def handle_request(self, op: str, payload: bytes) -> bytes:
+        """The msgpack request/reply form of every operation (see docs/api.md); never raises."""
+        from wm_server.requests import handle_request
+
+        return handle_request(self, op, payload)
+
+
+def _valid_link_value(pv: object) -> bool:
+    if not isinstance(pv, PropertyValue):
+        return False
+    try:
+        check_entity_id(pv.entity)
+        check_vehicle_id(pv.source)
+        term = property_term(pv.prop)
+        coerce_value(pv.value, term.value_type, vector_len=term.vector_len)
+        check_timestamp(pv.timestamp_s)
+    except InvalidKnowledge:
+        return False
+    return isinstance(pv.seq, int) and not isinstance(pv.seq, bool) and pv.seq > 0
+
