@@ -1,0 +1,95 @@
+# Rule: `auvwm proxy` only parses options and runs channel_sim.proxy.LinkProxy until
+# SIGINT/SIGTERM; the channel decisions live in channel_sim.channel_model.
+"""``auvwm proxy --island VEHICLE=ENDPOINT ...``: the live acoustic-channel proxy."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+from types import FrameType
+from typing import Any
+
+from channel_sim.channel_args import (
+    add_channel_arguments,
+    channel_settings,
+    load_config,
+    params_from_settings,
+)
+from channel_sim.channel_model import ChannelParamsError
+
+COMMAND = "proxy"
+HELP = "Carry link packets between vehicle islands through the simulated acoustic channel."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``auvwm proxy``."""
+    parser.add_argument("--island", action="append", default=[], metavar="VEHICLE=ENDPOINT",
+                        help="a vehicle and its server's Zenoh endpoint (repeat per vehicle)")
+    parser.add_argument("--prefix", default=None, help="key prefix (default auvwm)")
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="TOML file: [channel] table, optional islands table, "
+                             "time_scale, seed, prefix")
+    parser.add_argument("--time-scale", type=float, default=None,
+                        help="mission seconds per wall second (default 1)")
+    parser.add_argument("--seed", type=int, default=None, help="channel RNG seed (default 0)")
+    parser.add_argument("--stats-interval-s", type=float, default=10.0,
+                        help="wall seconds between stats log lines")
+    parser.add_argument("--log-level", default="INFO")
+    add_channel_arguments(parser)
+
+
+def parse_islands(items: list[str], config: dict[str, Any]) -> dict[str, str]:
+    """``["sauv1=tcp/127.0.0.1:7447", ...]`` (plus config ``[islands]``) -> dict."""
+    islands: dict[str, str] = {}
+    table = config.get("islands", {})
+    if not isinstance(table, dict):
+        raise ValueError("[islands] in the config must be a table of VEHICLE = ENDPOINT")
+    islands.update({str(k): str(v) for k, v in table.items()})
+    for item in items:
+        vehicle, sep, endpoint = item.partition("=")
+        if not sep or not vehicle or not endpoint:
+            raise ValueError(f"--island wants VEHICLE=ENDPOINT, got {item!r}")
+        islands[vehicle.strip()] = endpoint.strip()
+    return islands
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the proxy until a signal; 0 on clean shutdown, 2 on bad options."""
+    from channel_sim.proxy import LinkProxy
+
+    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr, format="%(message)s")
+    try:
+        config = load_config(args.config)
+        settings = channel_settings(args, config)
+        params = params_from_settings(settings)
+        islands = parse_islands(args.island, config)
+        time_scale = args.time_scale if args.time_scale is not None else float(
+            config.get("time_scale", 1.0))
+        seed = args.seed if args.seed is not None else int(config.get("seed", 0))
+        prefix = args.prefix if args.prefix is not None else str(config.get("prefix", "auvwm"))
+        proxy = LinkProxy(islands, params=params, seed=seed, time_scale=time_scale,
+                          prefix=prefix, stats_interval_s=args.stats_interval_s)
+    except (ValueError, ChannelParamsError) as exc:
+        print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def _handle(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, _handle)
+    signal.signal(signal.SIGTERM, _handle)
+    proxy.start()
+    try:
+        while not stop.wait(0.5):
+            if proxy.wait(0):
+                break
+    finally:
+        final = proxy.stats()
+        proxy.close()
+        print(json.dumps({"event": "proxy_stopped", **final}), file=sys.stderr)
+    return 0

@@ -1,0 +1,117 @@
+# Rule: one definition of the channel's command-line flags and TOML keys, shared by
+# `auvwm proxy` and `auvwm server --link`, so both sides compute the same TDMA schedule
+# from the same numbers. Parsing only; no I/O beyond reading the named config file.
+"""Channel flags (`--packet-error-rate`, `--travel-time-s`, ...) and TOML config loading."""
+
+from __future__ import annotations
+
+import argparse
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from channel_sim.channel_model import BurstLoss, ChannelParams, ChannelParamsError
+from channel_sim.tdma import DEFAULT_GUARD_S, TdmaSchedule
+
+_FLOAT_KEYS = ("packet_error_rate", "travel_time_s", "bit_rate_bps")
+_KNOWN_KEYS = frozenset(
+    {*_FLOAT_KEYS, "max_packet_bytes", "half_duplex", "burst", "slot_s", "guard_s"}
+)
+
+
+def add_channel_arguments(parser: argparse.ArgumentParser, *, timing_only: bool = False) -> None:
+    """Add the channel flags; defaults are None so a config file or the model fills them.
+
+    ``timing_only`` adds just what the TDMA schedule needs (for ``auvwm server --link``).
+    """
+    group = parser.add_argument_group("channel")
+    if not timing_only:
+        group.add_argument("--packet-error-rate", type=float, default=None,
+                           help="probability each receiver loses a packet, 0..1 (default 0)")
+        group.add_argument("--no-half-duplex", dest="half_duplex", action="store_false",
+                           default=None, help="let a vehicle receive while it transmits")
+        group.add_argument("--burst", default=None, metavar="P_GB,P_BG[,BAD_LOSS]",
+                           help="Gilbert-Elliott burst loss: good->bad, bad->good, bad-state loss")
+    group.add_argument("--travel-time-s", type=float, default=None,
+                       help="acoustic travel time in mission seconds (default 2.0)")
+    group.add_argument("--bit-rate-bps", type=float, default=None,
+                       help="modem bit rate (default 5000)")
+    group.add_argument("--max-packet-bytes", type=int, default=None,
+                       help="link MTU (default 512)")
+    group.add_argument("--slot-s", type=float, default=None,
+                       help="TDMA slot length in mission seconds (default: derived)")
+    group.add_argument("--guard-s", type=float, default=None,
+                       help=f"TDMA guard time added to derived slots (default {DEFAULT_GUARD_S})")
+
+
+def parse_burst(text: str) -> BurstLoss:
+    """``"0.05,0.25"`` or ``"0.05,0.25,0.9"`` -> BurstLoss; ChannelParamsError if malformed."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) not in (2, 3):
+        raise ChannelParamsError(f"--burst wants P_GB,P_BG[,BAD_LOSS], got {text!r}")
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        raise ChannelParamsError(f"--burst values must be numbers, got {text!r}") from None
+    return BurstLoss(*numbers)
+
+
+def load_config(path: str | Path | None) -> dict[str, Any]:
+    """Read a TOML config file (empty dict for None); ChannelParamsError on a bad file."""
+    if path is None:
+        return {}
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise ChannelParamsError(f"cannot read config {path}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ChannelParamsError(f"config {path} is not valid TOML: {exc}") from None
+    return data
+
+
+def channel_settings(args: argparse.Namespace, config: dict[str, Any]) -> dict[str, Any]:
+    """Merge the ``[channel]`` table of ``config`` with flags (flags win)."""
+    table = config.get("channel", {})
+    if not isinstance(table, dict):
+        raise ChannelParamsError("[channel] in the config must be a table")
+    unknown = set(table) - _KNOWN_KEYS
+    if unknown:
+        raise ChannelParamsError(
+            f"unknown [channel] keys {sorted(unknown)}; known: {sorted(_KNOWN_KEYS)}"
+        )
+    merged: dict[str, Any] = dict(table)
+    for key in (*_FLOAT_KEYS, "max_packet_bytes", "half_duplex", "burst", "slot_s", "guard_s"):
+        value = getattr(args, key, None)
+        if value is not None:
+            merged[key] = value
+    return merged
+
+
+def params_from_settings(settings: dict[str, Any]) -> ChannelParams:
+    """Build (and so validate) ChannelParams from merged settings."""
+    kwargs: dict[str, Any] = {}
+    for key in (*_FLOAT_KEYS, "max_packet_bytes", "half_duplex"):
+        if key in settings:
+            kwargs[key] = settings[key]
+    burst = settings.get("burst")
+    if isinstance(burst, str):
+        kwargs["burst"] = parse_burst(burst)
+    elif isinstance(burst, dict):
+        try:
+            kwargs["burst"] = BurstLoss(**burst)
+        except TypeError as exc:
+            raise ChannelParamsError(f"bad [channel.burst] table: {exc}") from None
+    elif burst is not None:
+        raise ChannelParamsError(f"burst must be 'P_GB,P_BG[,BAD]' or a table, got {burst!r}")
+    return ChannelParams(**kwargs)
+
+
+def schedule_from_settings(vehicles: list[str], settings: dict[str, Any]) -> TdmaSchedule:
+    """The team's TDMA schedule from merged settings (vehicle order as given)."""
+    return TdmaSchedule(
+        vehicles,
+        settings.get("slot_s"),
+        params_from_settings(settings),
+        guard_s=float(settings.get("guard_s", DEFAULT_GUARD_S)),
+    )

@@ -1,0 +1,244 @@
+# Rule: the live channel. One Zenoh client session per vehicle island, never joining
+# islands; every packet's fate comes from the same ChannelModel the simulator uses.
+# Zenoh callbacks only enqueue; one loop thread decides, waits and republishes.
+"""LinkProxy: carries `<prefix>/link/out/<v>` to `<prefix>/link/in/<v>` through the channel."""
+
+from __future__ import annotations
+
+import heapq
+import json
+import logging
+import queue
+import random
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from channel_sim.channel_model import ChannelModel, ChannelParams, Delivery
+from wm_client.model import check_vehicle_id
+from wm_client.transport import Closeable, IncomingQuery, Session, TransportError, check_endpoint
+
+LOG = logging.getLogger("channel_sim.proxy")
+STATS_SUFFIX = "link/proxy/stats"
+
+
+@dataclass(frozen=True, slots=True)
+class _Heard:
+    source: str
+    data: bytes
+    wall_s: float
+
+
+@dataclass(slots=True)
+class ProxyCounters:
+    """Live counters, per transmitted packet and per receiver copy."""
+
+    packets_in: int = 0
+    copies_delivered: int = 0
+    copies_lost: int = 0
+    copies_oversized: int = 0
+    copies_other_drops: int = 0
+    publish_errors: int = 0
+
+
+class LinkProxy:
+    """Applies a ChannelModel to live link traffic between vehicle islands.
+
+    ``islands`` maps vehicle id -> endpoint of that vehicle's server. Mission time for
+    the channel is the proxy's own wall time since start times ``time_scale``; delays are
+    turned back into wall seconds by dividing by ``time_scale``.
+    """
+
+    def __init__(
+        self,
+        islands: Mapping[str, str],
+        *,
+        params: ChannelParams | None = None,
+        seed: int = 0,
+        time_scale: float = 1.0,
+        prefix: str = "auvwm",
+        stats_interval_s: float = 10.0,
+        connect_timeout_s: float = 30.0,
+    ) -> None:
+        if len(islands) < 2:
+            raise ValueError("the proxy needs at least two islands (VEHICLE=ENDPOINT)")
+        for vehicle, endpoint in islands.items():
+            check_vehicle_id(vehicle)
+            check_endpoint(endpoint)
+        if time_scale <= 0:
+            raise ValueError(f"time_scale must be positive, got {time_scale}")
+        self.islands = dict(islands)
+        self.vehicles = tuple(self.islands)
+        self.params = params if params is not None else ChannelParams()
+        self.channel = ChannelModel(self.params, random.Random(seed))
+        self.time_scale = float(time_scale)
+        self.prefix = prefix
+        self.stats_interval_s = stats_interval_s
+        self.connect_timeout_s = connect_timeout_s
+        self.counters = ProxyCounters()
+        self._inbox: queue.Queue[_Heard | IncomingQuery] = queue.Queue()
+        self._stop = threading.Event()
+        self._sessions: dict[str, Session] = {}
+        self._declared: list[Closeable] = []
+        self._thread: threading.Thread | None = None
+        self._start_wall_s = time.monotonic()
+        self._lock = threading.Lock()
+
+    # --- lifecycle -----------------------------------------------------------------------
+    def start(self) -> None:
+        """Open the island sessions and start the forwarding loop."""
+        self._start_wall_s = time.monotonic()
+        try:
+            for vehicle, endpoint in self.islands.items():
+                session = self._open(endpoint)
+                self._sessions[vehicle] = session
+                key = f"{self.prefix}/link/out/{vehicle}"
+                self._declared.append(session.subscribe(key, self._sample_handler(vehicle)))
+                self._declared.append(session.serve(
+                    f"{self.prefix}/{STATS_SUFFIX}", self._inbox.put))
+        except Exception:
+            self.close()
+            raise
+        self._thread = threading.Thread(target=self._loop, name="link-proxy", daemon=True)
+        self._thread.start()
+        LOG.info(json.dumps({"event": "proxy_started", "islands": self.islands,
+                             "time_scale": self.time_scale}))
+
+    def _open(self, endpoint: str) -> Session:
+        """A client session on ``endpoint``, retried until ``connect_timeout_s``."""
+        deadline_s = time.monotonic() + self.connect_timeout_s
+        while True:
+            try:
+                return Session.open(mode="client", connect=[endpoint])
+            except TransportError:
+                if time.monotonic() >= deadline_s or self._stop.is_set():
+                    raise
+                time.sleep(0.2)
+
+    def stop(self) -> None:
+        """Ask the loop to finish (safe from a signal handler)."""
+        self._stop.set()
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Wait until the loop has stopped; True if it did."""
+        if self._thread is None:
+            return True
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def close(self) -> None:
+        """Stop the loop and close every session."""
+        self.stop()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(5.0)
+        for closer in self._declared:
+            closer.close()
+        self._declared.clear()
+        for session in self._sessions.values():
+            try:
+                session.close()
+            except Exception:
+                LOG.warning("error closing a proxy session", exc_info=True)
+        self._sessions.clear()
+
+    def __enter__(self) -> LinkProxy:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- stats ---------------------------------------------------------------------------
+    def now_s(self) -> float:
+        """The proxy's mission time."""
+        return (time.monotonic() - self._start_wall_s) * self.time_scale
+
+    def stats(self) -> dict[str, Any]:
+        """Counters: packets in, copies delivered / dropped by reason, the channel's own."""
+        with self._lock:
+            c = self.counters
+            return {
+                "now_s": self.now_s(),
+                "sent": c.packets_in,
+                "delivered": c.copies_delivered,
+                "dropped_loss": c.copies_lost,
+                "dropped_oversized": c.copies_oversized,
+                "dropped_other": c.copies_other_drops,
+                "publish_errors": c.publish_errors,
+                "channel": self.channel.stats(),
+            }
+
+    # --- Zenoh callbacks: enqueue only ---------------------------------------------------
+    def _sample_handler(self, vehicle: str) -> Callable[[str, bytes], None]:
+        def on_sample(_key: str, data: bytes) -> None:
+            self._inbox.put(_Heard(vehicle, data, time.monotonic()))
+
+        return on_sample
+
+    # --- the loop ------------------------------------------------------------------------
+    def _loop(self) -> None:
+        pending: list[tuple[float, int, Delivery, bytes]] = []
+        order = 0
+        next_log_s = time.monotonic() + self.stats_interval_s
+        while not self._stop.is_set():
+            wall_s = time.monotonic()
+            while pending and pending[0][0] <= wall_s:
+                _, _, delivery, data = heapq.heappop(pending)
+                self._deliver(delivery, data)
+            if wall_s >= next_log_s:
+                LOG.info(json.dumps({"event": "proxy_stats", **self.stats()}))
+                next_log_s = wall_s + self.stats_interval_s
+            timeout_s = min(0.2, next_log_s - wall_s)
+            if pending:
+                timeout_s = min(timeout_s, pending[0][0] - wall_s)
+            try:
+                item = self._inbox.get(timeout=max(0.0, timeout_s))
+            except queue.Empty:
+                continue
+            if isinstance(item, IncomingQuery):
+                self._answer_stats(item)
+                continue
+            now_s = (item.wall_s - self._start_wall_s) * self.time_scale
+            with self._lock:
+                self.counters.packets_in += 1
+                deliveries = self.channel.transmit(item.source, self.vehicles, len(item.data),
+                                                   now_s)
+                for d in deliveries:
+                    if d.dropped is None:
+                        continue
+                    if d.dropped.value == "loss":
+                        self.counters.copies_lost += 1
+                    elif d.dropped.value == "oversized":
+                        self.counters.copies_oversized += 1
+                    else:
+                        self.counters.copies_other_drops += 1
+            for d in deliveries:
+                if d.dropped is None:
+                    due_wall_s = self._start_wall_s + d.deliver_at_s / self.time_scale
+                    heapq.heappush(pending, (due_wall_s, order, d, item.data))
+                    order += 1
+
+    def _deliver(self, delivery: Delivery, data: bytes) -> None:
+        with self._lock:
+            ok = self.channel.settle(delivery)
+            if not ok:
+                self.counters.copies_other_drops += 1
+                return
+        try:
+            self._sessions[delivery.receiver].put(
+                f"{self.prefix}/link/in/{delivery.source}", data)
+        except Exception:
+            with self._lock:
+                self.counters.publish_errors += 1
+            LOG.warning("publish to %s failed", delivery.receiver, exc_info=True)
+            return
+        with self._lock:
+            self.counters.copies_delivered += 1
+
+    def _answer_stats(self, query: IncomingQuery) -> None:
+        try:
+            query.reply(json.dumps(self.stats()).encode())
+        except Exception:
+            LOG.debug("stats reply failed", exc_info=True)

@@ -1,0 +1,92 @@
+# Rule: the shared channel flags and TOML config parse to the same ChannelParams and
+# TDMA schedule on the proxy and the server side; bad input gives a clear error.
+"""Tests of channel_sim.channel_args and the proxy command's option parsing."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pytest
+
+from auvwm.commands.proxy import add_arguments, parse_islands
+from channel_sim.channel_args import (
+    add_channel_arguments,
+    channel_settings,
+    load_config,
+    params_from_settings,
+    parse_burst,
+    schedule_from_settings,
+)
+from channel_sim.channel_model import BurstLoss, ChannelParamsError
+
+
+def parser(timing_only: bool = False) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser()
+    add_channel_arguments(p, timing_only=timing_only)
+    return p
+
+
+def test_flags_override_config(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[channel]\npacket_error_rate = 0.4\ntravel_time_s = 3.0\n'
+                   '[channel.burst]\np_good_to_bad = 0.1\np_bad_to_good = 0.5\n')
+    args = parser().parse_args(["--packet-error-rate", "0.2", "--bit-rate-bps", "1000"])
+    params = params_from_settings(channel_settings(args, load_config(cfg)))
+    assert params.packet_error_rate == 0.2
+    assert params.travel_time_s == 3.0
+    assert params.bit_rate_bps == 1000.0
+    assert params.burst == BurstLoss(0.1, 0.5)
+
+
+def test_server_and_proxy_compute_the_same_schedule() -> None:
+    flags = ["--travel-time-s", "1.5", "--bit-rate-bps", "2000", "--guard-s", "0.2"]
+    team = ["sauv1", "iauv1", "iauv2"]
+    proxy_side = schedule_from_settings(team, channel_settings(parser().parse_args(flags), {}))
+    server_side = schedule_from_settings(
+        team, channel_settings(parser(timing_only=True).parse_args(flags), {}))
+    assert proxy_side.slot_s == server_side.slot_s == pytest.approx(1.5 + 512 * 8 / 2000 + 0.2)
+
+
+@pytest.mark.parametrize("text", ["0.1", "a,b", "0.1,0.2,0.3,0.4", "2,0.5"])
+def test_bad_burst(text: str) -> None:
+    with pytest.raises(ChannelParamsError):
+        parse_burst(text)
+
+
+def test_bad_config_files(tmp_path: Path) -> None:
+    with pytest.raises(ChannelParamsError, match="cannot read"):
+        load_config(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[channel\n")
+    with pytest.raises(ChannelParamsError, match="not valid TOML"):
+        load_config(bad)
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text("[channel]\nloss = 0.3\n")
+    with pytest.raises(ChannelParamsError, match="unknown"):
+        channel_settings(parser().parse_args([]), load_config(unknown))
+
+
+def test_bad_params_from_flags() -> None:
+    args = parser().parse_args(["--packet-error-rate", "1.5"])
+    with pytest.raises(ChannelParamsError, match="packet_error_rate"):
+        params_from_settings(channel_settings(args, {}))
+
+
+def test_islands_from_flags_and_config() -> None:
+    islands = parse_islands(["a=tcp/127.0.0.1:1", "b=tcp/127.0.0.1:2"],
+                            {"islands": {"c": "tcp/127.0.0.1:3"}})
+    assert islands == {"c": "tcp/127.0.0.1:3", "a": "tcp/127.0.0.1:1", "b": "tcp/127.0.0.1:2"}
+    with pytest.raises(ValueError, match="VEHICLE=ENDPOINT"):
+        parse_islands(["nonsense"], {})
+
+
+def test_proxy_command_rejects_bad_options() -> None:
+    from auvwm.commands.proxy import run
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    assert run(p.parse_args(["--island", "a=tcp/127.0.0.1:1"])) == 2  # one island only
+    assert run(p.parse_args(["--island", "a=tcp/127.0.0.1:1", "--island", "b=nowhere"])) == 2
+    assert run(p.parse_args(["--island", "a=tcp/127.0.0.1:1", "--island", "b=tcp/127.0.0.1:2",
+                             "--packet-error-rate", "2"])) == 2
