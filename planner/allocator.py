@@ -1,0 +1,167 @@
+# Rule: the leader's allocation behaviour, written only against the WorldModel interface.
+# ``step(now_s, wm)`` reads tasks, targets and vehicle positions from the leader's own
+# world model, writes tasks and assignments back to it (only what changed: every write
+# costs link bandwidth), and returns when it next wants to run. Pure: no I/O, no clock.
+"""The centralised allocator run by the leader (paper IV and V)."""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Mapping
+
+from planner.clustering import efficient_allocation
+from planner.greedy import VehiclePlan, choose_vehicle
+from planner.improved import improved_allocation
+from planner.knowledge import (
+    Method,
+    TargetView,
+    TaskView,
+    check_method,
+    inspection_team,
+    read_targets,
+    read_tasks,
+    read_vehicles,
+    task_for_target,
+    vehicle_entity,
+)
+from wm_client.api import WorldModel
+from wm_client.model import EntityRef, NewValue
+
+OPEN, ASSIGNED, DONE = "open", "assigned", "done"
+
+
+class Allocator:
+    """Creates an InspectionTask per target and assigns tasks to inspection vehicles.
+
+    * every step: a task for each known target that has none (``taskState`` open);
+    * ``efficient``: every ``replan_period_s``, k-means++ clusters of the remaining
+      unclassified targets (one per inspection vehicle), matched to vehicles by
+      minimum total vehicle-to-centre distance; only changed assignees are written;
+    * ``greedy``: each unassigned task goes, once, to the vehicle whose
+      nearest-neighbour tour grows least;
+    * ``improved``: like efficient, but the clusters seed a cross-vehicle local search
+      (see ``planner.improved``) that accounts for each vehicle's position.
+
+    The sub-team is every Vehicle whose ``capabilities`` include ``inspection`` and whose
+    position the leader knows (possibly stale).
+    """
+
+    def __init__(self, leader_vehicle: str, method: Method, rng: random.Random, *,
+                 replan_period_s: float) -> None:
+        self.leader = vehicle_entity(leader_vehicle)
+        self.method: Method = check_method(method)
+        if not math.isfinite(replan_period_s) or replan_period_s <= 0:
+            raise ValueError(f"replan_period_s must be a positive number, got {replan_period_s}")
+        self.replan_period_s = float(replan_period_s)
+        self._rng = rng
+        self._next_replan_s = -math.inf
+        self.tasks_created = 0
+        self.assignments_written = 0
+        self.replans = 0
+
+    def step(self, now_s: float, wm: WorldModel) -> float:
+        """Run one allocation round at ``now_s``; return the time it next wants to run.
+
+        The caller may also call it earlier (e.g. right after a detection): tasks are
+        created and greedy assignments made on every call, efficient re-planning only
+        when its period is due.
+        """
+        targets = read_targets(wm)
+        tasks = read_tasks(wm)
+        self._create_tasks(now_s, wm, targets, tasks)
+        team = inspection_team(read_vehicles(wm))
+        if self.method == "greedy":
+            self._assign_greedy(now_s, wm, targets, tasks, team)
+            return now_s + self.replan_period_s
+        if now_s >= self._next_replan_s:
+            self._replan(now_s, wm, targets, tasks, team)
+            self._next_replan_s = now_s + self.replan_period_s
+        return self._next_replan_s
+
+    # ------------------------------------------------------------------ tasks
+    def _create_tasks(self, now_s: float, wm: WorldModel, targets: Mapping[str, TargetView],
+                      tasks: dict[str, TaskView]) -> None:
+        values: list[NewValue] = []
+        for target in sorted(targets, key=lambda t: (targets[t].detected_s, t)):
+            task = task_for_target(target)
+            if task in tasks:
+                continue
+            values += [NewValue(task, "type", "InspectionTask", now_s),
+                       NewValue(task, "target", EntityRef(target), now_s),
+                       NewValue(task, "taskState", OPEN, now_s)]
+            tasks[task] = TaskView(task, target, None, OPEN)
+            self.tasks_created += 1
+        if values:
+            wm.assert_values(values)
+
+    # ------------------------------------------------------------------ efficient
+    def _replan(self, now_s: float, wm: WorldModel, targets: Mapping[str, TargetView],
+                tasks: Mapping[str, TaskView], team: Mapping[str, tuple[float, ...]]) -> None:
+        remaining = _remaining(targets, tasks)
+        if not remaining or not team:
+            return
+        self.replans += 1
+        points = {t: targets[t].position for t in remaining}
+        if self.method == "efficient":
+            allocation = efficient_allocation(team, points, self._rng)
+        else:
+            commitments = {v: _assigned_to(v, targets, tasks) for v in team}
+            allocation = improved_allocation(team, points, self._rng, commitments=commitments)
+        self._write_assignments(now_s, wm, tasks, allocation)
+
+    # ------------------------------------------------------------------ greedy
+    def _assign_greedy(self, now_s: float, wm: WorldModel, targets: Mapping[str, TargetView],
+                       tasks: Mapping[str, TaskView],
+                       team: Mapping[str, tuple[float, ...]]) -> None:
+        if not team:
+            return
+        remaining = _remaining(targets, tasks)
+        unassigned = [t for t in remaining if tasks[task_for_target(t)].assignee is None]
+        if not unassigned:
+            return
+        owned: dict[str, list[str]] = {v: [] for v in team}
+        for target in remaining:
+            assignee = tasks[task_for_target(target)].assignee
+            if assignee in owned:
+                owned[assignee].append(target)
+        allocation: dict[str, str] = {}
+        for target in sorted(unassigned, key=lambda t: (targets[t].detected_s, t)):
+            plans = {v: VehiclePlan(team[v], tuple(targets[t].position for t in owned[v]))
+                     for v in team}
+            chosen = choose_vehicle(plans, targets[target].position)
+            owned[chosen].append(target)
+            allocation[target] = chosen
+        self._write_assignments(now_s, wm, tasks, allocation)
+
+    # ------------------------------------------------------------------ writes
+    def _write_assignments(self, now_s: float, wm: WorldModel, tasks: Mapping[str, TaskView],
+                           allocation: Mapping[str, str]) -> None:
+        values: list[NewValue] = []
+        for target in sorted(allocation):
+            task = tasks[task_for_target(target)]
+            vehicle = allocation[target]
+            if task.assignee == vehicle:
+                continue
+            values.append(NewValue(task.entity, "assignee", EntityRef(vehicle), now_s))
+            if task.state != ASSIGNED:
+                values.append(NewValue(task.entity, "taskState", ASSIGNED, now_s))
+            self.assignments_written += 1
+        if values:
+            wm.assert_values(values)
+
+
+def _remaining(targets: Mapping[str, TargetView], tasks: Mapping[str, TaskView]) -> list[str]:
+    """Targets still to be classified (no classification, task not done), sorted."""
+    out = []
+    for target, view in targets.items():
+        task = tasks.get(task_for_target(target))
+        if view.classification is None and task is not None and task.state != DONE:
+            out.append(target)
+    return sorted(out)
+
+
+def _assigned_to(vehicle: str, targets: Mapping[str, TargetView],
+                 tasks: Mapping[str, TaskView]) -> list[str]:
+    return [t for t in _remaining(targets, tasks)
+            if tasks[task_for_target(t)].assignee == vehicle]

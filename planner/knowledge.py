@@ -1,0 +1,139 @@
+# Rule: the one place planners turn world-model entities into plain planning views.
+# Everything is read through ``wm_client.api.WorldModel``; malformed or missing values
+# are skipped (a replica may hold partial knowledge under loss), never trusted.
+"""Read the mission's vehicles, targets and tasks from a vehicle's own world model."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Literal
+
+from wm_client.api import EntityState, WorldModel
+from wm_client.model import EntityRef, PropertyValue, check_entity_id, check_vehicle_id
+
+Method = Literal["efficient", "greedy", "improved"]
+METHODS: tuple[str, ...] = ("efficient", "greedy", "improved")
+INSPECTION_CAPABILITY = "inspection"
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleView:
+    """A vehicle as the planner sees it; ``position`` None when never reported."""
+
+    entity: str
+    cls: str
+    capabilities: frozenset[str]
+    position: tuple[float, ...] | None
+    position_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class TargetView:
+    """A detected target with a known position; ``classification`` None until inspected."""
+
+    entity: str
+    position: tuple[float, ...]
+    detected_s: float
+    classification: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class TaskView:
+    """An inspection task: its target, latest assignee and latest state (None if unset)."""
+
+    entity: str
+    target: str | None
+    assignee: str | None
+    state: str | None
+
+
+def check_method(method: str) -> Method:
+    """Return ``method`` if it is a known allocation method; ValueError otherwise."""
+    if method == "efficient":
+        return "efficient"
+    if method == "greedy":
+        return "greedy"
+    if method == "improved":
+        return "improved"
+    raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+
+
+def vehicle_entity(vehicle: str) -> str:
+    """``"iauv1"`` or ``"vehicle/iauv1"`` -> ``"vehicle/iauv1"``."""
+    if vehicle.startswith("vehicle/"):
+        return check_entity_id(vehicle)
+    return "vehicle/" + check_vehicle_id(vehicle)
+
+
+def task_for_target(target: str) -> str:
+    """The inspection task of a target: ``target/7`` -> ``task/7``."""
+    check_entity_id(target)
+    kind, name = target.split("/", 1)
+    if kind != "target":
+        raise ValueError(f"{target!r} is not a target id")
+    return "task/" + name
+
+
+def read_vehicles(wm: WorldModel) -> dict[str, VehicleView]:
+    """Every Vehicle entity of ``wm``, by id."""
+    out: dict[str, VehicleView] = {}
+    for state in wm.entities("Vehicle"):
+        caps = _string(state.latest, "capabilities")
+        pv = state.latest.get("position")
+        position = _vector(pv)
+        out[state.entity] = VehicleView(
+            state.entity, state.cls, frozenset((caps or "").split()), position,
+            pv.timestamp_s if position is not None and pv is not None else None)
+    return out
+
+
+def inspection_team(vehicles: Mapping[str, VehicleView]) -> dict[str, tuple[float, ...]]:
+    """Positions of the vehicles that can inspect and have reported a position."""
+    return {v.entity: v.position for v in vehicles.values()
+            if INSPECTION_CAPABILITY in v.capabilities and v.position is not None}
+
+
+def read_targets(wm: WorldModel) -> dict[str, TargetView]:
+    """Every Target of ``wm`` whose position is known, by id."""
+    out: dict[str, TargetView] = {}
+    for state in wm.entities("Target"):
+        pv = state.latest.get("targetPosition")
+        position = _vector(pv)
+        if position is None or pv is None:
+            continue
+        out[state.entity] = TargetView(state.entity, position, pv.timestamp_s,
+                                       _string(state.latest, "classification"))
+    return out
+
+
+def read_tasks(wm: WorldModel) -> dict[str, TaskView]:
+    """Every Task of ``wm``, by id."""
+    return {state.entity: _task(state) for state in wm.entities("Task")}
+
+
+def _task(state: EntityState) -> TaskView:
+    return TaskView(state.entity, _ref(state.latest.get("target")),
+                    _ref(state.latest.get("assignee")), _string(state.latest, "taskState"))
+
+
+def _string(latest: Mapping[str, PropertyValue], prop: str) -> str | None:
+    pv = latest.get(prop)
+    return pv.value if pv is not None and isinstance(pv.value, str) else None
+
+
+def _ref(pv: PropertyValue | None) -> str | None:
+    if pv is None:
+        return None
+    if isinstance(pv.value, EntityRef):
+        return pv.value.id
+    return pv.value if isinstance(pv.value, str) else None
+
+
+def _vector(pv: PropertyValue | None) -> tuple[float, ...] | None:
+    if pv is None or not isinstance(pv.value, tuple) or not pv.value:
+        return None
+    if not all(isinstance(x, float | int) and math.isfinite(x) for x in pv.value):
+        return None
+    return tuple(float(x) for x in pv.value)

@@ -1,0 +1,36 @@
+# Rule: what each role's server asks its peers for, and nothing more: at a packet error
+# rate of 0.8 every interest costs bandwidth. Plain values; no I/O.
+"""The interests each role declares so the mission works (see docs/planning.md)."""
+
+from __future__ import annotations
+
+from wm_client.interest import Interest
+
+LEADER, INSPECTION = "leader", "inspection"
+ROLES: tuple[str, ...] = (LEADER, INSPECTION)
+
+_LEADER: tuple[Interest, ...] = (
+    # the sub-team by capability, and where its members are (allocation input)
+    Interest("Vehicle", ("type", "capabilities", "position")),
+    # what is finished: the remaining targets are the unclassified ones
+    Interest("Target", ("classification",)),
+    Interest("Task", ("taskState",)),
+)
+_INSPECTION: tuple[Interest, ...] = (
+    # where the targets are, and every classification (the completion condition is
+    # that every vehicle knows every classification)
+    Interest("Target", ("type", "targetPosition", "classification")),
+    # the tasks and who they are assigned to
+    Interest("Task", ("type", "target", "assignee")),
+    # who the team is
+    Interest("Vehicle", ("type", "capabilities")),
+)
+
+
+def interests_for_role(role: str) -> tuple[Interest, ...]:
+    """The interests a vehicle of ``role`` (``"leader"`` or ``"inspection"``) declares."""
+    if role == LEADER:
+        return _LEADER
+    if role == INSPECTION:
+        return _INSPECTION
+    raise ValueError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
