@@ -1,0 +1,408 @@
+# Rule: a Compose file becomes plain frozen values here, and nothing else. Variable
+# interpolation follows the Compose specification; anything this launcher cannot honour
+# is a ComposeError naming the service and field, never silently ignored.
+"""Parse a ``docker-compose.yml`` into the service specs the local launcher runs."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ComposeError(ValueError):
+    """The compose file is malformed or uses something the local launcher cannot run."""
+
+
+CONDITIONS = ("service_started", "service_healthy", "service_completed_successfully")
+RESTART_MODES = ("no", "always", "on-failure", "unless-stopped")
+SECRETS_DIR = "/run/secrets"
+
+
+@dataclass(frozen=True, slots=True)
+class HealthCheck:
+    """A service's health check: ``test`` is an argv run every ``interval_s``.
+
+    ``start_interval_s`` is the period used until the first success (the Compose
+    ``start_interval``; this file format carries it as ``x-start-interval``).
+    """
+
+    test: tuple[str, ...]
+    interval_s: float = 30.0
+    timeout_s: float = 30.0
+    retries: int = 3
+    start_period_s: float = 0.0
+    start_interval_s: float = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class RestartPolicy:
+    """Compose ``restart``: ``no``, ``always``, ``on-failure[:max]`` or ``unless-stopped``."""
+
+    mode: str = "no"
+    max_retries: int | None = None
+
+    def should_restart(self, exit_code: int, restarts_so_far: int) -> bool:
+        """Whether a service that exited with ``exit_code`` (not stopped by us) restarts."""
+        if self.max_retries is not None and restarts_so_far >= self.max_retries:
+            return False
+        if self.mode in ("always", "unless-stopped"):
+            return True
+        if self.mode == "on-failure":
+            return exit_code != 0
+        return False
+
+
+@dataclass(frozen=True, slots=True)
+class Dependency:
+    """One ``depends_on`` entry."""
+
+    service: str
+    condition: str = "service_started"
+    required: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class Mount:
+    """A path the service sees: a named volume, a bind mount, or a secret file."""
+
+    kind: str  # "volume" | "bind" | "secret"
+    source: str
+    target: str
+
+
+@dataclass(frozen=True, slots=True)
+class ServiceSpec:
+    """What the launcher needs to know about one service."""
+
+    name: str
+    command: tuple[str, ...]
+    environment: Mapping[str, str] = field(default_factory=dict)
+    depends_on: tuple[Dependency, ...] = ()
+    healthcheck: HealthCheck | None = None
+    restart: RestartPolicy = RestartPolicy()
+    mounts: tuple[Mount, ...] = ()
+    networks: tuple[str, ...] = ()
+    stop_grace_period_s: float = 10.0
+    stop_signal: str = "SIGTERM"
+
+
+@dataclass(frozen=True, slots=True)
+class ComposeProject:
+    """A parsed compose file: services, top-level volumes and secrets, ``x-auvwm`` values."""
+
+    name: str
+    base_dir: Path
+    services: Mapping[str, ServiceSpec]
+    volumes: tuple[str, ...]
+    secrets: Mapping[str, Path]
+    extensions: Mapping[str, Any]
+
+
+# ----------------------------------------------------------------- interpolation
+
+_VAR = re.compile(
+    r"\$(?:(?P<escaped>\$)|(?P<plain>[A-Za-z_][A-Za-z0-9_]*)"
+    r"|\{(?P<braced>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?+])(?P<arg>[^}]*))?\})"
+)
+
+
+def interpolate(text: str, env: Mapping[str, str], where: str = "") -> str:
+    """Expand ``$VAR``, ``${VAR}``, ``${VAR:-d}``, ``${VAR-d}``, ``${VAR:?e}``, ``${VAR:+a}``.
+
+    ``$$`` is a literal ``$``; ``where`` names the field in error messages.
+    """
+
+    def repl(match: re.Match[str]) -> str:
+        if match.group("escaped"):
+            return "$"
+        name = match.group("plain") or match.group("braced")
+        op = match.group("op")
+        arg = match.group("arg") or ""
+        value = env.get(name)
+        if op is None:
+            return value if value is not None else ""
+        unset_or_empty = value is None or (op.startswith(":") and value == "")
+        if op.endswith("-"):
+            return arg if unset_or_empty else str(value)
+        if op.endswith("?"):
+            if unset_or_empty:
+                raise ComposeError(f"{where}: required variable {name} is not set: {arg}")
+            return str(value)
+        return "" if unset_or_empty else arg  # ":+" / "+"
+
+    return _VAR.sub(repl, text)
+
+
+def _interpolate_tree(node: Any, env: Mapping[str, str], where: str) -> Any:
+    if isinstance(node, str):
+        return interpolate(node, env, where)
+    if isinstance(node, list):
+        return [_interpolate_tree(item, env, where) for item in node]
+    if isinstance(node, dict):
+        return {
+            key: _interpolate_tree(value, env, f"{where}.{key}" if where else str(key))
+            for key, value in node.items()
+        }
+    return node
+
+
+# ----------------------------------------------------------------- durations
+
+_DURATION = re.compile(r"(\d+(?:\.\d+)?)(us|ms|s|m|h)")
+_UNIT_S = {"us": 1e-6, "ms": 1e-3, "s": 1.0, "m": 60.0, "h": 3600.0}
+
+
+def parse_duration_s(text: object, where: str) -> float:
+    """A Compose duration (``1m30s``, ``500ms``, ``10s``; a bare number is seconds)."""
+    if isinstance(text, int | float) and not isinstance(text, bool):
+        return float(text)
+    if not isinstance(text, str) or not text:
+        raise ComposeError(f"{where}: expected a duration like '10s', got {text!r}")
+    pos, total_s = 0, 0.0
+    for match in _DURATION.finditer(text):
+        if match.start() != pos:
+            break
+        total_s += float(match.group(1)) * _UNIT_S[match.group(2)]
+        pos = match.end()
+    if pos != len(text):
+        raise ComposeError(f"{where}: expected a duration like '10s' or '1m30s', got {text!r}")
+    return total_s
+
+
+# ----------------------------------------------------------------- services
+
+
+def _argv(value: object, where: str) -> tuple[str, ...]:
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        return tuple(shlex.split(value))
+    if isinstance(value, list) and all(isinstance(v, str | int | float) for v in value):
+        return tuple(str(v) for v in value)
+    raise ComposeError(f"{where}: expected a string or a list of strings, got {value!r}")
+
+
+def _environment(value: object, where: str) -> dict[str, str]:
+    if value is None:
+        return {}
+    if isinstance(value, dict):
+        return {str(k): "" if v is None else str(v) for k, v in value.items()}
+    if isinstance(value, list):
+        out: dict[str, str] = {}
+        for item in value:
+            key, _, val = str(item).partition("=")
+            out[key] = val
+        return out
+    raise ComposeError(f"{where}: expected a mapping or a list of KEY=VALUE")
+
+
+def _depends_on(value: object, services: set[str], where: str) -> tuple[Dependency, ...]:
+    if value is None:
+        return ()
+    deps: list[Dependency] = []
+    if isinstance(value, list):
+        deps = [Dependency(str(name)) for name in value]
+    elif isinstance(value, dict):
+        for name, spec in value.items():
+            spec = spec or {}
+            condition = spec.get("condition", "service_started")
+            if condition not in CONDITIONS:
+                raise ComposeError(f"{where}.{name}: unknown condition {condition!r}")
+            deps.append(Dependency(str(name), condition, bool(spec.get("required", True))))
+    else:
+        raise ComposeError(f"{where}: expected a list or a mapping")
+    for dep in deps:
+        if dep.service not in services:
+            raise ComposeError(f"{where}: depends on unknown service {dep.service!r}")
+    return tuple(deps)
+
+
+def _healthcheck(value: object, where: str) -> HealthCheck | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ComposeError(f"{where}: expected a mapping")
+    if value.get("disable"):
+        return None
+    test = value.get("test")
+    if isinstance(test, str):
+        argv: tuple[str, ...] = ("sh", "-c", test)
+    else:
+        parts = _argv(test, f"{where}.test")
+        if not parts or parts[0] == "NONE":
+            return None
+        if parts[0] == "CMD":
+            argv = parts[1:]
+        elif parts[0] == "CMD-SHELL":
+            argv = ("sh", "-c", " ".join(parts[1:]))
+        else:
+            raise ComposeError(f"{where}.test: must start with CMD, CMD-SHELL or NONE")
+    if not argv:
+        raise ComposeError(f"{where}.test: empty command")
+
+    def dur(key: str, default_s: float) -> float:
+        return parse_duration_s(value[key], f"{where}.{key}") if key in value else default_s
+
+    retries = value.get("retries", 3)
+    if not isinstance(retries, int) or retries < 1:
+        raise ComposeError(f"{where}.retries: expected a positive integer, got {retries!r}")
+    interval_s = dur("interval", 30.0)
+    return HealthCheck(
+        test=argv, interval_s=interval_s, timeout_s=dur("timeout", 30.0), retries=retries,
+        start_period_s=dur("start_period", 0.0),
+        start_interval_s=dur("x-start-interval", min(interval_s, 1.0)),
+    )
+
+
+def _restart(value: object, where: str) -> RestartPolicy:
+    if value is None:
+        return RestartPolicy()
+    text = str(value)
+    mode, _, count = text.partition(":")
+    if mode not in RESTART_MODES:
+        raise ComposeError(f"{where}: unknown restart policy {text!r}")
+    if count:
+        if mode != "on-failure" or not count.isdigit():
+            raise ComposeError(f"{where}: a retry count is only valid as 'on-failure:N'")
+        return RestartPolicy(mode, int(count))
+    return RestartPolicy(mode)
+
+
+def _mounts(
+    svc: dict[str, Any], volumes: tuple[str, ...], secrets: Mapping[str, Path], where: str
+) -> tuple[Mount, ...]:
+    mounts: list[Mount] = []
+    for item in svc.get("volumes") or []:
+        if isinstance(item, str):
+            parts = item.split(":")
+            if len(parts) < 2:
+                raise ComposeError(f"{where}.volumes: anonymous volume {item!r} is not supported")
+            source, target = parts[0], parts[1]
+        elif isinstance(item, dict):
+            source, target = str(item.get("source", "")), str(item.get("target", ""))
+        else:
+            raise ComposeError(f"{where}.volumes: bad entry {item!r}")
+        if not source or not target:
+            raise ComposeError(f"{where}.volumes: entry {item!r} needs a source and a target")
+        if source.startswith((".", "/", "~")):
+            mounts.append(Mount("bind", source, target))
+        elif source in volumes:
+            mounts.append(Mount("volume", source, target))
+        else:
+            raise ComposeError(f"{where}.volumes: {source!r} is not a declared volume")
+    for item in svc.get("secrets") or []:
+        if isinstance(item, str):
+            source, target = item, item
+        elif isinstance(item, dict):
+            source = str(item.get("source", ""))
+            target = str(item.get("target", source))
+        else:
+            raise ComposeError(f"{where}.secrets: bad entry {item!r}")
+        if source not in secrets:
+            raise ComposeError(f"{where}.secrets: {source!r} is not a declared file secret")
+        if not target.startswith("/"):
+            target = f"{SECRETS_DIR}/{target}"
+        mounts.append(Mount("secret", source, target))
+    return tuple(mounts)
+
+
+def _service(
+    name: str, svc: object, services: set[str], volumes: tuple[str, ...],
+    secrets: Mapping[str, Path],
+) -> ServiceSpec:
+    where = f"services.{name}"
+    if not isinstance(svc, dict):
+        raise ComposeError(f"{where}: expected a mapping")
+    command = _argv(svc.get("entrypoint"), f"{where}.entrypoint") + _argv(
+        svc.get("command"), f"{where}.command"
+    )
+    if not command:
+        raise ComposeError(f"{where}: needs a command (the image's default is not known here)")
+    networks_value = svc.get("networks") or []
+    networks = tuple(str(n) for n in (
+        networks_value if isinstance(networks_value, list) else networks_value.keys()
+    ))
+    return ServiceSpec(
+        name=name,
+        command=command,
+        environment=_environment(svc.get("environment"), f"{where}.environment"),
+        depends_on=_depends_on(svc.get("depends_on"), services, f"{where}.depends_on"),
+        healthcheck=_healthcheck(svc.get("healthcheck"), f"{where}.healthcheck"),
+        restart=_restart(svc.get("restart"), f"{where}.restart"),
+        mounts=_mounts(svc, volumes, secrets, where),
+        networks=networks,
+        stop_grace_period_s=parse_duration_s(
+            svc.get("stop_grace_period", "10s"), f"{where}.stop_grace_period"
+        ),
+        stop_signal=str(svc.get("stop_signal", "SIGTERM")),
+    )
+
+
+def parse_compose(doc: object, base_dir: Path, env: Mapping[str, str]) -> ComposeProject:
+    """Build a ComposeProject from a loaded YAML document, interpolating ``env``."""
+    if not isinstance(doc, dict):
+        raise ComposeError("top level: expected a mapping")
+    extensions = {k: v for k, v in doc.items() if isinstance(k, str) and k.startswith("x-")}
+    body: dict[str, Any] = _interpolate_tree(
+        {k: v for k, v in doc.items() if k not in extensions}, env, ""
+    )
+    raw_services = body.get("services")
+    if not isinstance(raw_services, dict) or not raw_services:
+        raise ComposeError("services: expected a non-empty mapping")
+    volumes = tuple(str(v) for v in (body.get("volumes") or {}))
+    secrets: dict[str, Path] = {}
+    for sname, sspec in (body.get("secrets") or {}).items():
+        if not isinstance(sspec, dict) or "file" not in sspec:
+            raise ComposeError(f"secrets.{sname}: only file secrets are supported")
+        secrets[str(sname)] = (base_dir / str(sspec["file"])).resolve()
+    names = set(raw_services)
+    services = {
+        str(name): _service(str(name), svc, names, volumes, secrets)
+        for name, svc in raw_services.items()
+    }
+    project = ComposeProject(
+        name=str(body.get("name") or base_dir.name), base_dir=base_dir,
+        services=services, volumes=volumes, secrets=secrets,
+        extensions=_interpolate_tree(extensions, env, ""),
+    )
+    start_order(project)  # reject dependency cycles early
+    return project
+
+
+def load_compose(path: Path, env: Mapping[str, str]) -> ComposeProject:
+    """Read and parse the compose file at ``path``."""
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ComposeError(f"cannot read {path}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ComposeError(f"{path} is not valid YAML: {exc}") from exc
+    return parse_compose(doc, path.resolve().parent, env)
+
+
+def start_order(project: ComposeProject) -> list[str]:
+    """Service names so that every service comes after its dependencies (stable by name)."""
+    order: list[str] = []
+    state: dict[str, int] = {}  # 1 visiting, 2 done
+
+    def visit(name: str, path: tuple[str, ...]) -> None:
+        if state.get(name) == 2:
+            return
+        if state.get(name) == 1:
+            raise ComposeError(f"dependency cycle: {' -> '.join((*path, name))}")
+        state[name] = 1
+        for dep in sorted(project.services[name].depends_on, key=lambda d: d.service):
+            visit(dep.service, (*path, name))
+        state[name] = 2
+        order.append(name)
+
+    for name in sorted(project.services):
+        visit(name, ())
+    return order
+

@@ -1,0 +1,177 @@
+# Rule: turn a compose project into processes for ONE machine: every service endpoint
+# becomes tcp/127.0.0.1:<free port>, every container path (volume, bind, secret) a host
+# path under the run directory, and `auvwm`/`python` this interpreter. Nothing is started here.
+"""Rewrite compose services into local process specs (the ``auvwm team up`` plan)."""
+
+from __future__ import annotations
+
+import re
+import secrets as secrets_module
+import socket
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from auvwm.live.compose import ComposeError, ComposeProject, Mount, ServiceSpec, start_order
+
+_ENDPOINT = re.compile(r"\b(tcp|udp|tls|quic)/(\[[^\]]*\]|[A-Za-z0-9._-]+):(\d{1,5})\b")
+_OWN_HOSTS = frozenset({"0.0.0.0", "127.0.0.1", "localhost", "[::]", "[::1]", "[]"})
+LOOPBACK = "127.0.0.1"
+
+
+@dataclass(frozen=True, slots=True)
+class LocalService:
+    """One service as a local process: argv, environment, working directory, health argv."""
+
+    name: str
+    argv: tuple[str, ...]
+    env: Mapping[str, str]
+    cwd: Path
+    spec: ServiceSpec
+    health_argv: tuple[str, ...] | None = None
+    listens: Mapping[int, str] = field(default_factory=dict)  # container port -> local endpoint
+
+
+@dataclass(frozen=True, slots=True)
+class LocalPlan:
+    """Every service of a project, ready to start in ``order``."""
+
+    project: ComposeProject
+    services: Mapping[str, LocalService]
+    order: tuple[str, ...]
+    run_dir: Path
+    ports: Mapping[tuple[str, int], int]  # (service, container port) -> local port
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((LOOPBACK, 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+def _executable(argv: tuple[str, ...], python: str) -> tuple[str, ...]:
+    if not argv:
+        return argv
+    if argv[0] == "auvwm":
+        return (python, "-m", "auvwm.cli", *argv[1:])
+    if argv[0] in ("python", "python3", "python3.11"):
+        return (python, *argv[1:])
+    return argv
+
+
+def _endpoint_owner(service: str, host: str, services: Mapping[str, ServiceSpec]) -> str:
+    if host in _OWN_HOSTS or host == service:
+        return service
+    if host in services:
+        return host
+    raise ComposeError(
+        f"services.{service}: endpoint host {host!r} is neither a service nor this container"
+    )
+
+
+def collect_ports(project: ComposeProject) -> list[tuple[str, int]]:
+    """Every (service, container port) that some command or health check names."""
+    found: list[tuple[str, int]] = []
+    for name, spec in project.services.items():
+        words = list(spec.command) + list(spec.healthcheck.test if spec.healthcheck else ())
+        for word in words:
+            for match in _ENDPOINT.finditer(word):
+                key = (_endpoint_owner(name, match.group(2), project.services), int(match.group(3)))
+                if key not in found:
+                    found.append(key)
+    return found
+
+
+def _rewrite_endpoints(
+    word: str, service: str, project: ComposeProject, ports: Mapping[tuple[str, int], int]
+) -> str:
+    def repl(match: re.Match[str]) -> str:
+        owner = _endpoint_owner(service, match.group(2), project.services)
+        return f"{match.group(1)}/{LOOPBACK}:{ports[(owner, int(match.group(3)))]}"
+
+    return _ENDPOINT.sub(repl, word)
+
+
+def _rewrite_paths(word: str, mounts: Mapping[str, Path]) -> str:
+    prefix, sep, value = word.partition("=") if word.startswith("--") else ("", "", word)
+    for target in sorted(mounts, key=len, reverse=True):
+        if value == target or value.startswith(target.rstrip("/") + "/"):
+            return f"{prefix}{sep}{mounts[target]}{value[len(target):]}"
+    return word
+
+
+def _host_path(mount: Mount, project: ComposeProject, run_dir: Path) -> Path:
+    if mount.kind == "bind":
+        return (project.base_dir / mount.source).expanduser().resolve()
+    if mount.kind == "volume":
+        path = run_dir / "volumes" / mount.source
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+    secret = project.secrets[mount.source]
+    if secret.exists():
+        return secret
+    generated = run_dir / "secrets" / mount.source
+    if not generated.exists():
+        generated.parent.mkdir(parents=True, exist_ok=True)
+        generated.write_text(secrets_module.token_hex(32) + "\n", encoding="ascii")
+        generated.chmod(0o600)
+    return generated
+
+
+def localize(
+    project: ComposeProject,
+    run_dir: Path,
+    *,
+    workdir: Path,
+    alloc_port: Callable[[], int] = free_port,
+    python: str = sys.executable,
+    base_env: Mapping[str, str] | None = None,
+) -> LocalPlan:
+    """Plan local processes for ``project``; volumes and generated secrets go in ``run_dir``.
+
+    A secret whose file does not exist is generated once (32 random bytes, hex) under
+    ``run_dir/secrets`` so a local team runs without setup; every service sees the same one.
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    ports: dict[tuple[str, int], int] = {}
+    used: set[int] = set()
+    for key in collect_ports(project):
+        port = alloc_port()
+        while port in used:
+            port = alloc_port()
+        used.add(port)
+        ports[key] = port
+    services: dict[str, LocalService] = {}
+    for name, spec in project.services.items():
+        mounts = {m.target: _host_path(m, project, run_dir) for m in spec.mounts}
+
+        def rewrite(words: tuple[str, ...], svc: str = name, mnt: dict[str, Path] = mounts
+                    ) -> tuple[str, ...]:
+            return tuple(
+                _rewrite_paths(_rewrite_endpoints(w, svc, project, ports), mnt) for w in words
+            )
+
+        env = dict(base_env or {})
+        env.update(spec.environment)
+        env["PYTHONUNBUFFERED"] = "1"
+        services[name] = LocalService(
+            name=name,
+            argv=_executable(rewrite(spec.command), python),
+            env=env,
+            cwd=workdir,
+            spec=spec,
+            health_argv=(
+                _executable(rewrite(spec.healthcheck.test), python) if spec.healthcheck else None
+            ),
+            listens={
+                port: f"tcp/{LOOPBACK}:{local}"
+                for (owner, port), local in ports.items() if owner == name
+            },
+        )
+    return LocalPlan(
+        project=project, services=services, order=tuple(start_order(project)),
+        run_dir=run_dir, ports=ports,
+    )

@@ -1,0 +1,385 @@
+# Rule: the one place the local launcher starts, watches, restarts and stops processes.
+# Every child runs in its own session (Ctrl-C reaches only us), its output is prefixed with
+# its service name, and all decisions are made on one thread from one event queue.
+"""Run a LocalPlan like ``docker compose up``: dependency order, health, restarts, shutdown."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import queue
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from auvwm.live.localize import LocalPlan, LocalService
+from auvwm.live.logs import Printer
+
+TEAM_LOG_NAME = "team"
+
+
+@dataclass(slots=True)
+class _Proc:
+    """Mutable bookkeeping of one service (only the supervisor thread touches it)."""
+
+    svc: LocalService
+    state: str = "waiting"  # waiting, running, restarting, exited, stopped
+    health: str = "none"  # none, starting, healthy, unhealthy
+    popen: subprocess.Popen[bytes] | None = None
+    generation: int = 0
+    restarts: int = 0
+    started_mono_s: float = 0.0
+    started_once: bool = False
+    exit_code: int | None = None
+    restart_at_mono_s: float | None = None
+    health_stop: threading.Event = field(default_factory=threading.Event)
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+
+class TeamFailed(RuntimeError):
+    """The team cannot run (a required dependency failed); the message says which."""
+
+
+class Supervisor:
+    """Starts the services of ``plan`` and keeps them running until stopped.
+
+    ``run()`` returns the exit code: that of the ``exit_code_from`` service once it exits
+    for good, 0/1 when every service has exited (all zero / not), 130 when stopped by a
+    signal, 1 when a dependency failed.
+    """
+
+    def __init__(
+        self,
+        plan: LocalPlan,
+        *,
+        out: IO[str],
+        exit_code_from: str | None = None,
+        state_path: Path | None = None,
+        state_extra: dict[str, Any] | None = None,
+        color: bool = False,
+        restart_backoff_s: float = 0.2,
+    ) -> None:
+        if exit_code_from is not None and exit_code_from not in plan.services:
+            raise TeamFailed(f"exit-code-from names unknown service {exit_code_from!r}")
+        self.plan = plan
+        self.exit_code_from = exit_code_from
+        self.state_path = state_path
+        self.state_extra = dict(state_extra or {})
+        self.restart_backoff_s = restart_backoff_s
+        self.printer = Printer(out, [*plan.services, TEAM_LOG_NAME], color=color)
+        self._procs = {name: _Proc(plan.services[name]) for name in plan.order}
+        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._stopping = False
+        self._stop_reason: str | None = None
+
+    # ------------------------------------------------------------ public API
+
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Ask ``run()`` to shut everything down (safe from a signal handler or thread)."""
+        self._events.put(("stop", reason))
+
+    def install_signal_handlers(self) -> None:
+        """Stop cleanly on SIGINT and SIGTERM (call from the main thread)."""
+
+        def handler(signum: int, _frame: object) -> None:
+            self.request_stop(f"received {signal.Signals(signum).name}")
+
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
+
+    def run(self) -> int:
+        """Run until the team is done or stopped; always stops every child before returning."""
+        self.log(f"starting {len(self._procs)} services in {self.plan.run_dir}")
+        code: int | None = None
+        try:
+            self._write_state()
+            while code is None:
+                self._start_ready()
+                code = self._finished_code()
+                if code is not None:
+                    break
+                try:
+                    event = self._events.get(timeout=self._next_timeout_s())
+                except queue.Empty:
+                    self._due_restarts()
+                    continue
+                code = self._handle(event)
+                self._due_restarts()
+        except TeamFailed as exc:
+            self.log(f"error: {exc}")
+            code = 1
+        finally:
+            self._shutdown()
+        self.log(f"exit code {code}")
+        return code
+
+    def log(self, message: str) -> None:
+        """A line of the launcher's own, prefixed like a service."""
+        self.printer.line(TEAM_LOG_NAME, message)
+
+    # ------------------------------------------------------------ events
+
+    def _handle(self, event: tuple[Any, ...]) -> int | None:
+        kind = event[0]
+        if kind == "stop":
+            self._stop_reason = str(event[1])
+            self.log(f"{event[1]}: stopping")
+            return 130
+        name, generation = event[1], event[2]
+        proc = self._procs[name]
+        if generation != proc.generation:
+            return None  # news about an earlier run of the service
+        if kind == "exit":
+            return self._on_exit(proc, int(event[3]))
+        if kind == "health":
+            self._on_health(proc, str(event[3]))
+        return None
+
+    def _on_exit(self, proc: _Proc, code: int) -> int | None:
+        proc.health_stop.set()
+        proc.exit_code = code
+        proc.popen = None
+        proc.history.append({"event": "exit", "code": code, "at_epoch_s": time.time()})
+        self.log(f"{proc.svc.name} exited with code {code}")
+        if proc.svc.spec.restart.should_restart(code, proc.restarts):
+            delay_s = self.restart_backoff_s * (2 ** min(proc.restarts, 5))
+            if time.monotonic() - proc.started_mono_s > 10.0:
+                delay_s = self.restart_backoff_s
+            proc.state = "restarting"
+            proc.health = "none"
+            proc.restart_at_mono_s = time.monotonic() + delay_s
+            self.log(f"{proc.svc.name} restarts in {delay_s:.1f} s (restart: "
+                     f"{proc.svc.spec.restart.mode})")
+        else:
+            proc.state = "exited"
+            if proc.svc.name == self.exit_code_from:
+                self._write_state()
+                return code
+        self._write_state()
+        return None
+
+    def _on_health(self, proc: _Proc, health: str) -> None:
+        if health != proc.health:
+            proc.health = health
+            self.log(f"{proc.svc.name} is {health}")
+            self._write_state()
+
+    def _due_restarts(self) -> None:
+        now = time.monotonic()
+        for proc in self._procs.values():
+            if proc.state == "restarting" and proc.restart_at_mono_s is not None \
+                    and now >= proc.restart_at_mono_s:
+                proc.restarts += 1
+                self._spawn(proc)
+
+    def _next_timeout_s(self) -> float:
+        due = [p.restart_at_mono_s for p in self._procs.values()
+               if p.state == "restarting" and p.restart_at_mono_s is not None]
+        if not due:
+            return 1.0
+        return max(0.0, min(min(due) - time.monotonic(), 1.0))
+
+    # ------------------------------------------------------------ starting
+
+    def _dependency_ready(self, proc: _Proc) -> bool:
+        ready = True
+        for dep in proc.svc.spec.depends_on:
+            other = self._procs[dep.service]
+            if dep.condition == "service_started":
+                ok = other.started_once
+            elif dep.condition == "service_healthy":
+                if other.svc.spec.healthcheck is None:
+                    raise TeamFailed(
+                        f"{proc.svc.name} waits for {dep.service} to be healthy, "
+                        f"but {dep.service} has no healthcheck"
+                    )
+                ok = other.health == "healthy"
+                if other.health == "unhealthy" and dep.required:
+                    raise TeamFailed(f"dependency {dep.service} of {proc.svc.name} is unhealthy")
+            else:
+                ok = other.state == "exited" and other.exit_code == 0
+                if other.state == "exited" and other.exit_code != 0 and dep.required:
+                    raise TeamFailed(
+                        f"dependency {dep.service} of {proc.svc.name} exited with "
+                        f"code {other.exit_code}"
+                    )
+            if other.state == "exited" and not ok and dep.required:
+                raise TeamFailed(f"dependency {dep.service} of {proc.svc.name} exited")
+            ready = ready and ok
+        return ready
+
+    def _start_ready(self) -> None:
+        for proc in self._procs.values():
+            if proc.state == "waiting" and self._dependency_ready(proc):
+                self._spawn(proc)
+
+    def _spawn(self, proc: _Proc) -> None:
+        svc = proc.svc
+        proc.generation += 1
+        proc.health_stop.set()
+        proc.health_stop = threading.Event()
+        try:
+            popen = subprocess.Popen(
+                list(svc.argv), cwd=svc.cwd, env=dict(svc.env), stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+            )
+        except OSError as exc:
+            raise TeamFailed(f"cannot start {svc.name} ({svc.argv[0]}): {exc}") from exc
+        proc.popen = popen
+        proc.state = "running"
+        proc.started_once = True
+        proc.started_mono_s = time.monotonic()
+        proc.exit_code = None
+        proc.restart_at_mono_s = None
+        proc.history.append({"event": "start", "pid": popen.pid, "at_epoch_s": time.time()})
+        self.log(f"{svc.name} started (pid {popen.pid})")
+        generation = proc.generation
+        threading.Thread(
+            target=self._pump, args=(svc.name, generation, popen), daemon=True,
+            name=f"out-{svc.name}",
+        ).start()
+        if svc.health_argv is not None and svc.spec.healthcheck is not None:
+            proc.health = "starting"
+            threading.Thread(
+                target=self._health_loop, args=(proc, generation, proc.health_stop), daemon=True,
+                name=f"health-{svc.name}",
+            ).start()
+        self._write_state()
+
+    def _pump(self, name: str, generation: int, popen: subprocess.Popen[bytes]) -> None:
+        assert popen.stdout is not None
+        for raw in popen.stdout:
+            self.printer.line(name, raw.decode("utf-8", errors="replace").rstrip("\r\n"))
+        popen.stdout.close()
+        code = popen.wait()
+        self._events.put(("exit", name, generation, code))
+
+    def _health_loop(self, proc: _Proc, generation: int, stop: threading.Event) -> None:
+        check = proc.svc.spec.healthcheck
+        argv = proc.svc.health_argv
+        assert check is not None and argv is not None
+        started = time.monotonic()
+        healthy_once = False
+        failures = 0
+        while not stop.wait(check.interval_s if healthy_once else check.start_interval_s):
+            ok = _run_check(argv, proc.svc, check.timeout_s)
+            if stop.is_set():
+                return
+            if ok:
+                failures = 0
+                healthy_once = True
+                self._events.put(("health", proc.svc.name, generation, "healthy"))
+                continue
+            if not healthy_once and time.monotonic() - started < check.start_period_s:
+                continue
+            failures += 1
+            if failures >= check.retries:
+                self._events.put(("health", proc.svc.name, generation, "unhealthy"))
+
+    # ------------------------------------------------------------ finishing
+
+    def _finished_code(self) -> int | None:
+        if self.exit_code_from is not None:
+            return None
+        if any(p.state in ("waiting", "running", "restarting") for p in self._procs.values()):
+            return None
+        return 0 if all(p.exit_code == 0 for p in self._procs.values()) else 1
+
+    def _shutdown(self) -> None:
+        self._stopping = True
+        running = {n for n, p in self._procs.items() if p.popen is not None}
+        for proc in self._procs.values():
+            proc.health_stop.set()
+            if proc.state == "restarting":
+                proc.state = "stopped"
+        while running:
+            # stop services nothing still running depends on, dependents first
+            wave = [n for n in running if not any(
+                d.service == n for m in running for d in self._procs[m].svc.spec.depends_on
+            )] or sorted(running)
+            for name in wave:
+                self._signal(self._procs[name], self._procs[name].svc.spec.stop_signal)
+            for name in wave:
+                self._reap(self._procs[name])
+                running.discard(name)
+        self._write_state()
+
+    def _signal(self, proc: _Proc, sig_name: str) -> None:
+        if proc.popen is None:
+            return
+        sig = getattr(signal, sig_name, signal.SIGTERM)
+        self.log(f"stopping {proc.svc.name} ({sig_name})")
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.popen.pid, sig)
+
+    def _reap(self, proc: _Proc) -> None:
+        popen = proc.popen
+        if popen is None:
+            return
+        try:
+            code = popen.wait(timeout=proc.svc.spec.stop_grace_period_s)
+        except subprocess.TimeoutExpired:
+            self.log(f"{proc.svc.name} did not stop in "
+                     f"{proc.svc.spec.stop_grace_period_s:.0f} s: killing it")
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(popen.pid, signal.SIGKILL)
+            code = popen.wait()
+        proc.exit_code = code
+        proc.state = "stopped"
+        proc.popen = None
+        self.log(f"{proc.svc.name} stopped (code {code})")
+
+    # ------------------------------------------------------------ state file
+
+    def snapshot(self) -> dict[str, Any]:
+        """The team's state as a JSON-able dict (what ``auvwm team status`` reads)."""
+        services: dict[str, Any] = {}
+        for name, proc in self._procs.items():
+            services[name] = {
+                "state": proc.state,
+                "health": proc.health,
+                "pid": proc.popen.pid if proc.popen is not None else None,
+                "restarts": proc.restarts,
+                "exit_code": proc.exit_code,
+                "listens": {str(k): v for k, v in proc.svc.listens.items()},
+                "argv": list(proc.svc.argv),
+                "history": proc.history[-20:],
+            }
+        return {
+            **self.state_extra,
+            "run_dir": str(self.plan.run_dir),
+            "launcher_pid": os.getpid(),
+            "stopping": self._stopping,
+            "updated_epoch_s": time.time(),
+            "services": services,
+        }
+
+    def _write_state(self) -> None:
+        if self.state_path is None:
+            return
+        tmp = self.state_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.snapshot(), indent=1), encoding="utf-8")
+        os.replace(tmp, self.state_path)
+
+
+def _run_check(argv: tuple[str, ...], svc: LocalService, timeout_s: float) -> bool:
+    try:
+        done = subprocess.run(
+            list(argv), cwd=svc.cwd, env=dict(svc.env), stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout_s, check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0
+
+
+def read_state(path: Path) -> dict[str, Any]:
+    """Load a state file written by a running (or finished) ``auvwm team up``."""
+    state: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    return state
+

@@ -1,0 +1,232 @@
+# A three-vehicle auvwm team: one search vehicle (sauv1, the leader, which also runs the
+# allocator) and two inspection vehicles (iauv1, iauv2). Each vehicle is its own Zenoh
+# island (one network per vehicle); the only path between islands is the channel proxy,
+# which applies the acoustic link model. The monitor exits 0 when the mission completes.
+#
+#   Docker:  echo "$(python3 -c 'import secrets; print(secrets.token_hex(32))')" > deploy/team.key
+#            AUVWM_MISSION_START=$(( $(date +%s) + 30 )) docker compose -f deploy/docker-compose.yml \
+#                up --build --exit-code-from monitor
+#   Local:   auvwm team up deploy/docker-compose.yml --per 0.4 --time-scale 60
+#
+# Settings are environment variables with defaults (AUVWM_PER, AUVWM_TIME_SCALE,
+# AUVWM_METHOD, AUVWM_TARGETS, AUVWM_SEED, AUVWM_SCENARIO); `auvwm team up` sets them from
+# its flags. See docs/deploy.md.
+
+x-auvwm:
+  # what `auvwm team up` needs beyond the Compose specification
+  exit-code-from: monitor
+  workdir: ..            # local working directory (the build context), relative to this file
+  result-file: /results/mission.json
+
+x-image: &image
+  image: auvwm:latest
+  working_dir: /app
+  init: true
+  stop_grace_period: 10s
+
+x-server: &server
+  <<: *image
+  build:
+    context: ..
+    dockerfile: deploy/Dockerfile
+  restart: unless-stopped
+  secrets: [team_key]
+
+x-daemon: &daemon
+  <<: *image
+  restart: on-failure
+
+services:
+  server-sauv1:
+    <<: *server
+    command:
+      - auvwm
+      - server
+      - --vehicle=sauv1
+      - --data-dir=/data
+      - --listen=tcp/0.0.0.0:7447
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+      - --link
+      - --team=sauv1,iauv1,iauv2
+      - --team-key-file=/run/secrets/team_key
+    volumes: [sauv1-data:/data]
+    networks: [island-sauv1]
+    healthcheck:
+      test: [CMD, auvwm, query, --connect, tcp/127.0.0.1:7447, --vehicle, sauv1, stats]
+      interval: 30s
+      timeout: 10s
+      retries: 3
+      start_period: 30s
+      x-start-interval: 1s
+
+  server-iauv1:
+    <<: *server
+    command:
+      - auvwm
+      - server
+      - --vehicle=iauv1
+      - --data-dir=/data
+      - --listen=tcp/0.0.0.0:7447
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+      - --link
+      - --team=sauv1,iauv1,iauv2
+      - --team-key-file=/run/secrets/team_key
+    volumes: [iauv1-data:/data]
+    networks: [island-iauv1]
+    healthcheck:
+      test: [CMD, auvwm, query, --connect, tcp/127.0.0.1:7447, --vehicle, iauv1, stats]
+      interval: 30s
+      timeout: 10s
+      retries: 3
+      start_period: 30s
+      x-start-interval: 1s
+
+  server-iauv2:
+    <<: *server
+    command:
+      - auvwm
+      - server
+      - --vehicle=iauv2
+      - --data-dir=/data
+      - --listen=tcp/0.0.0.0:7447
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+      - --link
+      - --team=sauv1,iauv1,iauv2
+      - --team-key-file=/run/secrets/team_key
+    volumes: [iauv2-data:/data]
+    networks: [island-iauv2]
+    healthcheck:
+      test: [CMD, auvwm, query, --connect, tcp/127.0.0.1:7447, --vehicle, iauv2, stats]
+      interval: 30s
+      timeout: 10s
+      retries: 3
+      start_period: 30s
+      x-start-interval: 1s
+
+  proxy:
+    <<: *image
+    restart: unless-stopped
+    command:
+      - auvwm
+      - proxy
+      - --island=sauv1=tcp/server-sauv1:7447
+      - --island=iauv1=tcp/server-iauv1:7447
+      - --island=iauv2=tcp/server-iauv2:7447
+      - --per=${AUVWM_PER:-0.2}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+      - --seed=${AUVWM_SEED:-1}
+    networks: [island-sauv1, island-iauv1, island-iauv2]
+    depends_on:
+      server-sauv1: {condition: service_healthy}
+      server-iauv1: {condition: service_healthy}
+      server-iauv2: {condition: service_healthy}
+
+  vehicle-sauv1:
+    <<: *daemon
+    command:
+      - auvwm
+      - vehicle
+      - --vehicle=sauv1
+      - --role=search
+      - --connect=tcp/server-sauv1:7447
+      - --scenario=${AUVWM_SCENARIO:-scenarios/paper.toml}
+      - --targets=${AUVWM_TARGETS:-10}
+      - --seed=${AUVWM_SEED:-1}
+      - --method=${AUVWM_METHOD:-efficient}
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+    networks: [island-sauv1]
+    depends_on:
+      server-sauv1: {condition: service_healthy}
+
+  allocator:
+    <<: *daemon
+    command:
+      - auvwm
+      - allocator
+      - --vehicle=sauv1
+      - --connect=tcp/server-sauv1:7447
+      - --scenario=${AUVWM_SCENARIO:-scenarios/paper.toml}
+      - --seed=${AUVWM_SEED:-1}
+      - --method=${AUVWM_METHOD:-efficient}
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+    networks: [island-sauv1]
+    depends_on:
+      server-sauv1: {condition: service_healthy}
+
+  vehicle-iauv1:
+    <<: *daemon
+    command:
+      - auvwm
+      - vehicle
+      - --vehicle=iauv1
+      - --role=inspection
+      - --connect=tcp/server-iauv1:7447
+      - --scenario=${AUVWM_SCENARIO:-scenarios/paper.toml}
+      - --targets=${AUVWM_TARGETS:-10}
+      - --seed=${AUVWM_SEED:-1}
+      - --method=${AUVWM_METHOD:-efficient}
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+    networks: [island-iauv1]
+    depends_on:
+      server-iauv1: {condition: service_healthy}
+
+  vehicle-iauv2:
+    <<: *daemon
+    command:
+      - auvwm
+      - vehicle
+      - --vehicle=iauv2
+      - --role=inspection
+      - --connect=tcp/server-iauv2:7447
+      - --scenario=${AUVWM_SCENARIO:-scenarios/paper.toml}
+      - --targets=${AUVWM_TARGETS:-10}
+      - --seed=${AUVWM_SEED:-1}
+      - --method=${AUVWM_METHOD:-efficient}
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+    networks: [island-iauv2]
+    depends_on:
+      server-iauv2: {condition: service_healthy}
+
+  monitor:
+    <<: *image
+    restart: "no"
+    command:
+      - auvwm
+      - monitor
+      - --island=sauv1=tcp/server-sauv1:7447
+      - --island=iauv1=tcp/server-iauv1:7447
+      - --island=iauv2=tcp/server-iauv2:7447
+      - --scenario=${AUVWM_SCENARIO:-scenarios/paper.toml}
+      - --targets=${AUVWM_TARGETS:-10}
+      - --mission-start=${AUVWM_MISSION_START:?export AUVWM_MISSION_START, the epoch second of mission time 0}
+      - --time-scale=${AUVWM_TIME_SCALE:-60}
+      - --timeout-s=${AUVWM_MISSION_TIMEOUT_S:-14400}
+      - --result=/results/mission.json
+    volumes: [results:/results]
+    networks: [island-sauv1, island-iauv1, island-iauv2]
+    depends_on:
+      server-sauv1: {condition: service_healthy}
+      server-iauv1: {condition: service_healthy}
+      server-iauv2: {condition: service_healthy}
+
+networks:
+  island-sauv1: {}
+  island-iauv1: {}
+  island-iauv2: {}
+
+volumes:
+  sauv1-data: {}
+  iauv1-data: {}
+  iauv2-data: {}
+  results: {}
+
+secrets:
+  team_key:
+    file: ./team.key

@@ -1,0 +1,137 @@
+# Rule: the compose parser is checked on small hand-written documents, one concept a test.
+"""Compose parsing: interpolation, durations, services, dependencies, restart policies."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from auvwm.live.compose import (
+    ComposeError,
+    RestartPolicy,
+    interpolate,
+    parse_compose,
+    parse_duration_s,
+    start_order,
+)
+
+
+def test_interpolation_forms():
+    env = {"A": "1", "EMPTY": ""}
+    assert interpolate("x${A}y$A", env) == "x1y1"
+    assert interpolate("${B:-d}${EMPTY:-e}${EMPTY-f}${B-g}", env) == "deg"
+    assert interpolate("${A:+alt}${B:+alt}", env) == "alt"
+    assert interpolate("$$A costs $$5", env) == "$A costs $5"
+    assert interpolate("${B}", env) == ""
+    with pytest.raises(ComposeError, match="required variable B is not set: give B"):
+        interpolate("${B:?give B}", env, "services.x.command")
+
+
+@pytest.mark.parametrize(("text", "seconds"), [
+    ("10s", 10.0), ("1m30s", 90.0), ("500ms", 0.5), ("1h", 3600.0), (3, 3.0), ("1.5s", 1.5),
+])
+def test_durations(text, seconds):
+    assert parse_duration_s(text, "x") == pytest.approx(seconds)
+
+
+@pytest.mark.parametrize("text", ["", "10", "ten s", "5x", "1s5"])
+def test_bad_durations(text):
+    with pytest.raises(ComposeError, match="duration"):
+        parse_duration_s(text, "x")
+
+
+def _doc(**services):
+    return {"services": services}
+
+
+def test_service_fields(tmp_path: Path):
+    doc = {
+        "name": "t",
+        "x-auvwm": {"exit-code-from": "b", "v": "${V:-7}"},
+        "services": {
+            "a": {
+                "command": "python -c 'print(1)'",
+                "environment": ["K=v", "E"],
+                "healthcheck": {"test": ["CMD", "true"], "interval": "2s", "retries": 2,
+                                "start_period": "1s", "x-start-interval": "200ms"},
+                "restart": "on-failure:3",
+                "volumes": ["data:/data", "./here:/here"],
+                "secrets": ["key", {"source": "key", "target": "/etc/k"}],
+            },
+            "b": {"command": ["python", "-V"],
+                  "depends_on": {"a": {"condition": "service_healthy"}},
+                  "restart": "always", "stop_grace_period": "3s", "entrypoint": ["env"]},
+        },
+        "volumes": {"data": {}},
+        "secrets": {"key": {"file": "./team.key"}},
+    }
+    project = parse_compose(doc, tmp_path, {})
+    a, b = project.services["a"], project.services["b"]
+    assert a.command == ("python", "-c", "print(1)")
+    assert dict(a.environment) == {"K": "v", "E": ""}
+    assert a.healthcheck is not None
+    assert a.healthcheck.test == ("true",)
+    assert a.healthcheck.interval_s == 2.0 and a.healthcheck.retries == 2
+    assert a.healthcheck.start_interval_s == pytest.approx(0.2)
+    assert a.restart == RestartPolicy("on-failure", 3)
+    assert [(m.kind, m.source, m.target) for m in a.mounts] == [
+        ("volume", "data", "/data"), ("bind", "./here", "/here"),
+        ("secret", "key", "/run/secrets/key"), ("secret", "key", "/etc/k"),
+    ]
+    assert project.secrets["key"] == (tmp_path / "team.key").resolve()
+    assert b.command == ("env", "python", "-V")
+    assert b.depends_on[0].service == "a" and b.depends_on[0].condition == "service_healthy"
+    assert b.stop_grace_period_s == 3.0
+    assert project.extensions["x-auvwm"] == {"exit-code-from": "b", "v": "7"}
+    assert start_order(project) == ["a", "b"]
+
+
+def test_cmd_shell_healthcheck(tmp_path: Path):
+    doc = _doc(a={"command": "x", "healthcheck": {"test": ["CMD-SHELL", "exit", "0"]}})
+    check = parse_compose(doc, tmp_path, {}).services["a"].healthcheck
+    assert check is not None and check.test == ("sh", "-c", "exit 0")
+    doc = _doc(a={"command": "x", "healthcheck": {"test": ["NONE"]}})
+    assert parse_compose(doc, tmp_path, {}).services["a"].healthcheck is None
+
+
+@pytest.mark.parametrize(("policy", "code", "restarts", "expected"), [
+    ("no", 1, 0, False), ("always", 0, 9, True), ("unless-stopped", 0, 0, True),
+    ("on-failure", 0, 0, False), ("on-failure", 137, 0, True),
+    ("on-failure:2", 1, 1, True), ("on-failure:2", 1, 2, False),
+])
+def test_restart_policy(tmp_path: Path, policy, code, restarts, expected):
+    spec = parse_compose(_doc(a={"command": "x", "restart": policy}), tmp_path, {}).services["a"]
+    assert spec.restart.should_restart(code, restarts) is expected
+
+
+def test_start_order_follows_dependencies(tmp_path: Path):
+    doc = _doc(
+        c={"command": "x", "depends_on": ["b"]},
+        b={"command": "x", "depends_on": ["a"]},
+        a={"command": "x"},
+        d={"command": "x"},
+    )
+    order = start_order(parse_compose(doc, tmp_path, {}))
+    assert order.index("a") < order.index("b") < order.index("c")
+    assert sorted(order) == ["a", "b", "c", "d"]
+
+
+@pytest.mark.parametrize(("doc", "message"), [
+    ({"services": {}}, "non-empty"),
+    ([], "mapping"),
+    (_doc(a={"image": "x"}), "needs a command"),
+    (_doc(a={"command": "x", "depends_on": ["zz"]}), "unknown service 'zz'"),
+    (_doc(a={"command": "x", "depends_on": ["b"]}, b={"command": "x", "depends_on": ["a"]}),
+     "dependency cycle"),
+    (_doc(a={"command": "x", "restart": "sometimes"}), "unknown restart policy"),
+    (_doc(a={"command": "x", "restart": "always:3"}), "on-failure:N"),
+    (_doc(a={"command": "x", "volumes": ["nope:/d"]}), "not a declared volume"),
+    (_doc(a={"command": "x", "secrets": ["nope"]}), "not a declared file secret"),
+    (_doc(a={"command": "x", "healthcheck": {"test": ["RUN", "x"]}}), "CMD, CMD-SHELL"),
+    (_doc(a={"command": "x", "depends_on": {"b": {"condition": "later"}}}, b={"command": "x"}),
+     "unknown condition"),
+])
+def test_errors_name_the_problem(tmp_path: Path, doc, message):
+    with pytest.raises(ComposeError, match=message):
+        parse_compose(doc, tmp_path, {})

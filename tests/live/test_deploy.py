@@ -1,0 +1,64 @@
+# Rule: the shipped deploy/ files are checked as data: the compose file against the
+# Compose specification's JSON schema, and every service command against our own CLI.
+"""deploy/docker-compose.yml is valid Compose and runs only commands auvwm accepts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+import yaml
+
+from auvwm.live.compose import load_compose
+
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+COMPOSE = DEPLOY / "docker-compose.yml"
+ENV = {"AUVWM_MISSION_START": "1700000000"}
+
+
+def _validate(doc) -> None:
+    # The shipped schema names draft 2019-09 (by an outdated URI), so choose it explicitly.
+    schema = json.loads((DEPLOY / "compose-spec.json").read_text())
+    jsonschema.Draft201909Validator(schema).validate(doc)
+
+
+def test_compose_file_is_valid_against_the_compose_spec_schema():
+    doc = yaml.safe_load(COMPOSE.read_text())
+    _validate(doc)
+
+
+def test_schema_catches_a_broken_file():
+    doc = yaml.safe_load(COMPOSE.read_text())
+    doc["services"]["proxy"]["restart_policy"] = "always"  # not a Compose service key
+    with pytest.raises(jsonschema.ValidationError):
+        _validate(doc)
+    doc = yaml.safe_load(COMPOSE.read_text())
+    doc["services"]["proxy"]["depends_on"]["server-sauv1"] = {"condition": "when_ready"}
+    with pytest.raises(jsonschema.ValidationError):
+        _validate(doc)
+
+
+def test_team_shape():
+    project = load_compose(COMPOSE, ENV)
+    names = set(project.services)
+    assert {"server-sauv1", "server-iauv1", "server-iauv2", "proxy", "vehicle-sauv1",
+            "vehicle-iauv1", "vehicle-iauv2", "allocator", "monitor"} <= names
+    for vehicle in ("sauv1", "iauv1", "iauv2"):
+        server = project.services[f"server-{vehicle}"]
+        assert server.healthcheck is not None
+        assert server.restart.mode in ("always", "unless-stopped")
+        assert [m.kind for m in server.mounts].count("volume") == 1
+        assert any(m.kind == "secret" for m in server.mounts)
+        assert server.networks == (f"island-{vehicle}",)
+    assert set(project.services["proxy"].networks) == {
+        "island-sauv1", "island-iauv1", "island-iauv2"}
+    assert project.extensions["x-auvwm"]["exit-code-from"] == "monitor"
+
+
+def test_mission_start_is_required():
+    from auvwm.live.compose import ComposeError
+
+    with pytest.raises(ComposeError, match="AUVWM_MISSION_START"):
+        load_compose(COMPOSE, {})

@@ -1,0 +1,160 @@
+# Rule: the supervisor is exercised with trivial `python -c` services on this machine;
+# every wait is a condition with a deadline, never a fixed sleep.
+"""The local process supervisor: order, health, restarts, prefixed logs, shutdown."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from auvwm.live.compose import parse_compose
+from auvwm.live.localize import localize
+from auvwm.live.supervisor import Supervisor
+
+pytestmark = pytest.mark.live
+
+
+def _supervisor(tmp_path: Path, services, exit_code_from=None, **kwargs):
+    project = parse_compose({"services": services}, tmp_path, {})
+    plan = localize(project, tmp_path / "run", workdir=tmp_path)
+    out = io.StringIO()
+    sup = Supervisor(plan, out=out, exit_code_from=exit_code_from,
+                     state_path=tmp_path / "state.json", **kwargs)
+    return sup, out
+
+
+def _wait_for(predicate, timeout_s=20.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _py(code: str) -> list[str]:
+    return ["python", "-c", code]
+
+
+def test_healthy_dependency_starts_first_and_logs_are_prefixed(tmp_path: Path):
+    services = {
+        "db": {
+            "command": _py("import time, pathlib; time.sleep(0.3); "
+                           "pathlib.Path('ready').write_text('1'); print('db up'); time.sleep(60)"),
+            "healthcheck": {"test": ["CMD", "python", "-c",
+                                     "import os, sys; sys.exit(not os.path.exists('ready'))"],
+                            "interval": "1s", "x-start-interval": "100ms", "retries": 50},
+        },
+        "app": {
+            "command": _py("import os, sys; print('db ready:', os.path.exists('ready'));"
+                           " sys.exit(4)"),
+            "depends_on": {"db": {"condition": "service_healthy"}},
+        },
+    }
+    sup, out = _supervisor(tmp_path, services, exit_code_from="app")
+    assert sup.run() == 4
+    text = out.getvalue()
+    assert "app  | db ready: True" in text
+    assert "db   | db up" in text
+    assert "team | db is healthy" in text
+    state = json.loads((tmp_path / "state.json").read_text())
+    assert state["services"]["db"]["state"] == "stopped"
+    assert state["services"]["app"]["exit_code"] == 4
+
+
+def test_restart_on_failure_until_success(tmp_path: Path):
+    crash_twice = _py(
+        "import pathlib, sys; p = pathlib.Path('runs');"
+        " n = int(p.read_text()) if p.exists() else 0;"
+        " p.write_text(str(n + 1)); print('run', n); sys.exit(0 if n >= 2 else 3)"
+    )
+    sup, out = _supervisor(tmp_path, {"job": {"command": crash_twice, "restart": "on-failure"}},
+                           exit_code_from="job", restart_backoff_s=0.05)
+    assert sup.run() == 0
+    assert (tmp_path / "runs").read_text() == "3"
+    assert out.getvalue().count("job exited with code 3") == 2
+
+
+def test_max_retries_and_no_restart(tmp_path: Path):
+    sup, out = _supervisor(tmp_path, {
+        "flaky": {"command": _py("import sys; sys.exit(5)"), "restart": "on-failure:1"},
+        "once": {"command": _py("print('hi')")},
+    }, restart_backoff_s=0.05)
+    assert sup.run() == 1  # everything exited, not all with 0
+    assert out.getvalue().count("flaky exited with code 5") == 2
+
+
+def test_all_succeeding_without_exit_code_from(tmp_path: Path):
+    sup, _ = _supervisor(tmp_path, {"a": {"command": _py("pass")}, "b": {"command": _py("pass")}})
+    assert sup.run() == 0
+
+
+def test_unhealthy_dependency_fails_the_team(tmp_path: Path):
+    sup, out = _supervisor(tmp_path, {
+        "db": {"command": _py("import time; time.sleep(60)"),
+               "healthcheck": {"test": ["CMD", "python", "-c", "raise SystemExit(1)"],
+                               "x-start-interval": "50ms", "retries": 2}},
+        "app": {"command": _py("pass"), "depends_on": {"db": {"condition": "service_healthy"}}},
+    })
+    assert sup.run() == 1
+    assert "dependency db of app is unhealthy" in out.getvalue()
+
+
+def test_stop_terminates_everything_and_kills_stubborn_children(tmp_path: Path):
+    stubborn = _py("import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN);"
+                   " print('ready', flush=True); time.sleep(60)")
+    sup, out = _supervisor(tmp_path, {
+        "polite": {"command": _py("import time; print('ready', flush=True); time.sleep(60)")},
+        "stubborn": {"command": stubborn, "stop_grace_period": "500ms",
+                     "depends_on": ["polite"]},
+    })
+    result: list[int] = []
+    thread = threading.Thread(target=lambda: result.append(sup.run()))
+    started = time.monotonic()
+    thread.start()
+    assert _wait_for(lambda: out.getvalue().count("| ready") == 2)
+    state = json.loads((tmp_path / "state.json").read_text())
+    pids = [s["pid"] for s in state["services"].values()]
+    sup.request_stop("test over")
+    thread.join(timeout=20)
+    assert result == [130]
+    assert time.monotonic() - started < 15
+    text = out.getvalue()
+    assert "stubborn did not stop in 0 s: killing it" in text or "killing it" in text
+    # dependents stop before what they depend on
+    assert text.index("stopping stubborn") < text.index("stopping polite")
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_crashed_service_is_restarted_with_a_new_pid(tmp_path: Path):
+    sup, out = _supervisor(tmp_path, {
+        "srv": {"command": _py("import time; print('up', flush=True); time.sleep(60)"),
+                "restart": "always"},
+    }, restart_backoff_s=0.05)
+    thread = threading.Thread(target=sup.run)
+    thread.start()
+    state_path = tmp_path / "state.json"
+
+    def pid():
+        if not state_path.exists():
+            return None
+        return json.loads(state_path.read_text())["services"]["srv"]["pid"]
+
+    try:
+        assert _wait_for(lambda: pid() is not None and "up" in out.getvalue())
+        first = pid()
+        os.kill(first, 9)
+        assert _wait_for(lambda: pid() not in (None, first))
+        assert json.loads(state_path.read_text())["services"]["srv"]["restarts"] == 1
+        assert "srv exited with code -9" in out.getvalue()
+    finally:
+        sup.request_stop()
+        thread.join(timeout=20)
