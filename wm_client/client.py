@@ -146,7 +146,7 @@ class ZenohClient:
         *,
         prefix: str = "auvwm",
         timeout_s: float = 5.0,
-        connect_timeout_s: float = 2.0,
+        connect_timeout_s: float | None = None,
     ) -> None:
         try:
             check_endpoint(endpoint)
