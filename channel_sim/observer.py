@@ -1,0 +1,102 @@
+# Rule: the observer only watches. It is told every PropertyValue that reaches a vehicle's
+# store (written there or received over the link) with the time, and from that alone it
+# derives knowledge latencies and the paper's completion condition. It never acts.
+"""Mission observer: when each piece of knowledge reached each vehicle, and completion."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from wm_client.model import PropertyValue
+
+TRACKED_PROPS = ("targetPosition", "assignee", "classification")
+"""Knowledge whose arrival times are summarised: targets, assignments, classifications."""
+
+
+@dataclass(frozen=True, slots=True)
+class Receipt:
+    """One PropertyValue as it first reached one vehicle's store."""
+
+    vehicle: str
+    received_s: float
+    value: PropertyValue
+
+
+class MissionObserver:
+    """Records receipts and decides the paper's completion condition.
+
+    The mission is complete when all ``expected_targets`` have been discovered and
+    classified and every vehicle's store holds a classification of each of them.
+    """
+
+    def __init__(self, vehicles: Sequence[str], expected_targets: Iterable[str]) -> None:
+        self.vehicles = tuple(vehicles)
+        self.expected_targets = frozenset(expected_targets)
+        self.receipts: list[Receipt] = []
+        self.completed_at_s: float | None = None
+        self._seen: dict[str, set[tuple[str, int]]] = {v: set() for v in self.vehicles}
+        self._classified: dict[str, set[str]] = {v: set() for v in self.vehicles}
+        self._pending = {v: len(self.expected_targets) for v in self.vehicles}
+        self._incomplete = len(self.vehicles) if self.expected_targets else 0
+
+    def observe(self, vehicle: str, now_s: float, values: Iterable[PropertyValue]) -> None:
+        """``values`` are now in ``vehicle``'s store (duplicates are ignored)."""
+        seen = self._seen[vehicle]
+        classified = self._classified[vehicle]
+        for value in values:
+            if value.fact_id in seen:
+                continue
+            seen.add(value.fact_id)
+            self.receipts.append(Receipt(vehicle, now_s, value))
+            if (value.prop == "classification" and value.entity in self.expected_targets
+                    and value.entity not in classified):
+                classified.add(value.entity)
+                self._pending[vehicle] -= 1
+                if self._pending[vehicle] == 0:
+                    self._incomplete -= 1
+                    if self._incomplete == 0 and self.completed_at_s is None:
+                        self.completed_at_s = now_s
+
+    @property
+    def complete(self) -> bool:
+        """True once the completion condition has held."""
+        return self.completed_at_s is not None
+
+    def classified_counts(self) -> dict[str, int]:
+        """Vehicle -> how many expected targets it holds a classification of."""
+        return {v: len(c) for v, c in self._classified.items()}
+
+    def knowledge_latency_summary(self) -> dict[str, dict[str, float]]:
+        """Per tracked property, the mean and max delay to reach the other vehicles (s).
+
+        A vehicle's own writes (delay 0 at the writer) are left out.
+        """
+        summary: dict[str, dict[str, float]] = {}
+        for prop in TRACKED_PROPS:
+            delays = [
+                r.received_s - r.value.timestamp_s for r in self.receipts
+                if r.value.prop == prop and r.value.source != r.vehicle
+            ]
+            if delays:
+                summary[prop] = {"count": float(len(delays)),
+                                 "mean_s": sum(delays) / len(delays), "max_s": max(delays)}
+        return summary
+
+    def first_arrivals(self) -> Mapping[str, Mapping[str, Mapping[str, float]]]:
+        """Per tracked property, entity and vehicle: mission time of the first arrival."""
+        out: dict[str, dict[str, dict[str, float]]] = {p: {} for p in TRACKED_PROPS}
+        for receipt in self.receipts:
+            if receipt.value.prop in out:
+                per_vehicle = out[receipt.value.prop].setdefault(receipt.value.entity, {})
+                per_vehicle.setdefault(receipt.vehicle, receipt.received_s)
+        return out
+
+    def as_json(self) -> dict[str, Any]:
+        """The observer's summary as plain JSON values."""
+        return {
+            "classified_counts": self.classified_counts(),
+            "knowledge_latency_s": self.knowledge_latency_summary(),
+            "first_arrival_s": self.first_arrivals(),
+        }

@@ -1,0 +1,84 @@
+# Rule: figures are drawn from results only (rows and recorded tracks), never by running
+# anything; matplotlib's non-interactive Agg backend, files written where told.
+"""Figures: a mission's tracks (the paper's Fig. 1) and Figs. 4-5 of the experiment."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+from wm_client.vocabulary import CLASSIFICATIONS
+
+_CLASS_MARKERS = {"artefact": "*", "natural": "o", "debris": "s"}
+_VEHICLE_COLOURS = ("tab:gray", "tab:blue", "tab:orange", "tab:green", "tab:red",
+                    "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+
+
+def plot_mission(path: str | Path, *, area_side_m: float,
+                 tracks: Mapping[str, Sequence[tuple[float, float, float]]],
+                 targets: Sequence[tuple[str, float, float, str]],
+                 assignees: Mapping[str, str], title: str) -> Path:
+    """Vehicle tracks and targets (marker: true class; colour: final assignee).
+
+    ``tracks`` maps vehicle id to ``(time_s, east, north)`` points; ``targets`` holds
+    ``(entity, east, north, true_class)``; ``assignees`` maps a target to its
+    vehicle id.
+    """
+    fig, ax = plt.subplots(figsize=(7, 7))
+    colours = {v: _VEHICLE_COLOURS[i % len(_VEHICLE_COLOURS)] for i, v in enumerate(tracks)}
+    for vehicle, points in tracks.items():
+        if not points:
+            continue
+        xs = [p[1] for p in points]
+        ys = [p[2] for p in points]
+        style = ":" if vehicle.startswith("sauv") else "-"
+        ax.plot(xs, ys, style, color=colours[vehicle], linewidth=1.2, label=f"{vehicle} track")
+        ax.plot(xs[0], ys[0], "^", color=colours[vehicle], markersize=9)
+    for label in CLASSIFICATIONS:
+        ax.scatter([], [], marker=_CLASS_MARKERS.get(label, "x"), color="black", label=label)
+    for entity, east, north, true_class in targets:
+        assignee = assignees.get(entity)
+        colour = colours.get(assignee, "black") if assignee else "black"
+        ax.scatter([east], [north], marker=_CLASS_MARKERS.get(true_class, "x"), s=90,
+                   color=colour, edgecolors="black", zorder=3)
+        ax.annotate(entity.split("/")[-1], (east, north), textcoords="offset points",
+                    xytext=(4, 4), fontsize=7)
+    ax.set_xlim(-0.05 * area_side_m, 1.05 * area_side_m)
+    ax.set_ylim(-0.05 * area_side_m, 1.05 * area_side_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=7, bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_versus_per(path: str | Path, *,
+                    series: Mapping[str, Sequence[tuple[float, float, float]]],
+                    ylabel: str, title: str) -> Path:
+    """One line per method of ``(per, mean, std)`` points, with std error bars."""
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for i, (method, points) in enumerate(series.items()):
+        pts = sorted(points)
+        offset = (i - (len(series) - 1) / 2.0) * 0.008
+        ax.errorbar([p[0] + offset for p in pts], [p[1] for p in pts],
+                    yerr=[p[2] for p in pts], marker="o", capsize=4, label=method)
+    ax.set_xlabel("packet error rate")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

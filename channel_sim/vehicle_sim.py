@@ -1,0 +1,229 @@
+# Rule: a vehicle's behaviour is ``step(now_s, wm) -> next_wake_s`` and nothing else:
+# it never knows which clock or transport is underneath, so the simulated driver and
+# the live vehicle daemon run the same class. Knowledge goes only through ``wm``.
+"""Simulated vehicles: the search vehicle (leader) and the inspection vehicles."""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Mapping, Sequence
+
+from channel_sim.kinematics import Kinematics, Point
+from channel_sim.scenario import (
+    INSPECTION_ROLE,
+    SEARCH_ROLE,
+    Scenario,
+    TargetTruth,
+    VehicleSpec,
+)
+from channel_sim.search_vehicle import SearchSensor, lawnmower_waypoints
+from planner.actions import GoTo, Idle, Inspect
+from planner.executor import InspectionExecutor
+from planner.knowledge import check_method
+from planner.roles import interests_for_role
+from wm_client.api import WorldModel
+from wm_client.model import EntityRef, NewValue
+
+_ARRIVAL_EPS_S = 1e-9
+
+
+class VehicleSim:
+    """What every vehicle does: introduce itself, move, and report its position."""
+
+    vehicle_type = "Vehicle"
+    capabilities = ""
+    interest_role = INSPECTION_ROLE
+
+    def __init__(self, spec: VehicleSpec, scenario: Scenario, *, start_s: float = 0.0,
+                 declare_interests: bool = True) -> None:
+        self.spec = spec
+        self.scenario = scenario
+        self.kinematics = Kinematics(spec.start_m, spec.speed_mps, start_s)
+        self.status = "idle"
+        self._declare_interests = declare_interests
+        self._started = False
+        self._next_report_s = start_s
+
+    @property
+    def vehicle(self) -> str:
+        """The vehicle id (``iauv1``)."""
+        return self.spec.vehicle
+
+    @property
+    def distance_m(self) -> float:
+        """Distance flown so far, integrated from the motion."""
+        return self.kinematics.distance_m
+
+    @property
+    def position_m(self) -> Point:
+        """Position at the last step."""
+        return self.kinematics.position_m
+
+    def step(self, now_s: float, wm: WorldModel) -> float:
+        """Advance to ``now_s``, act through ``wm``; return when to be stepped next."""
+        self.kinematics.advance(now_s)
+        if not self._started:
+            self._start(now_s, wm)
+        wake_s = self._act(now_s, wm)
+        if now_s >= self._next_report_s:
+            self._report(now_s, wm)
+            self._next_report_s = now_s + self.scenario.position_report_period_s
+        arrival_s = self.kinematics.arrival_s()
+        candidates = [wake_s, self._next_report_s]
+        if arrival_s is not None:
+            candidates.append(max(arrival_s, now_s + _ARRIVAL_EPS_S))
+        return min(candidates)
+
+    def _start(self, now_s: float, wm: WorldModel) -> None:
+        self._started = True
+        if self._declare_interests:
+            wm.declare_interest(interests_for_role(self.interest_role))
+        entity = self.spec.entity
+        wm.assert_values([
+            NewValue(entity, "type", self.vehicle_type, now_s),
+            NewValue(entity, "capabilities", self.capabilities, now_s),
+            NewValue(entity, "speed_mps", self.spec.speed_mps, now_s),
+        ])
+
+    def _report(self, now_s: float, wm: WorldModel) -> None:
+        entity = self.spec.entity
+        wm.assert_values([
+            NewValue(entity, "position", self.kinematics.position_m, now_s),
+            NewValue(entity, "distanceTravelled_m", self.kinematics.distance_m, now_s),
+        ])
+
+    def _set_status(self, now_s: float, wm: WorldModel, status: str) -> None:
+        if status != self.status:
+            self.status = status
+            wm.assert_values([NewValue(self.spec.entity, "status", status, now_s)])
+
+    def _act(self, now_s: float, wm: WorldModel) -> float:
+        raise NotImplementedError
+
+
+class SearchVehicle(VehicleSim):
+    """The leader: flies its lawnmower and writes each detected target into its world model.
+
+    It searches until the last target is detected, then holds station.
+    """
+
+    vehicle_type = "SearchAUV"
+    capabilities = "search"
+    interest_role = "leader"
+
+    def __init__(self, spec: VehicleSpec, scenario: Scenario, targets: Sequence[TargetTruth],
+                 *, start_s: float = 0.0, declare_interests: bool = True) -> None:
+        super().__init__(spec, scenario, start_s=start_s, declare_interests=declare_interests)
+        self.sensor = SearchSensor(targets)
+        self._waypoints = list(lawnmower_waypoints(scenario))
+        self._next_waypoint = 0
+
+    def _act(self, now_s: float, wm: WorldModel) -> float:
+        found = self.sensor.detect(now_s)
+        if found:
+            detector = EntityRef(self.spec.entity)
+            values: list[NewValue] = []
+            for target in found:
+                values += [
+                    NewValue(target.entity, "type", "Target", now_s),
+                    NewValue(target.entity, "targetPosition", target.position_m, now_s),
+                    NewValue(target.entity, "detectedBy", detector, now_s),
+                ]
+            wm.assert_values(values)
+        next_detection_s = self.sensor.next_detection_s()
+        if next_detection_s is None:
+            self.kinematics.set_goal(None)
+            self._set_status(now_s, wm, "done")
+            return float("inf")
+        if not self.kinematics.moving:
+            self.kinematics.set_goal(self._waypoints[self._next_waypoint])
+            self._next_waypoint += 1
+            if self._next_waypoint == len(self._waypoints):
+                self._waypoints.reverse()
+                self._next_waypoint = 1
+            self._set_status(now_s, wm, "searching")
+        return next_detection_s
+
+
+class InspectionVehicle(VehicleSim):
+    """An inspection vehicle: asks its executor what to do, flies there, inspects, classifies.
+
+    The executor is asked every ``executor_check_period_s``, on arrival and when an
+    inspection ends; an inspection lasts ``inspection_duration_s`` and is not
+    interrupted. The classification written is the target's true class.
+    """
+
+    vehicle_type = "InspectionAUV"
+    capabilities = "inspection classification"
+    interest_role = INSPECTION_ROLE
+
+    def __init__(self, spec: VehicleSpec, scenario: Scenario, truth: Mapping[str, str],
+                 executor: InspectionExecutor, *, start_s: float = 0.0,
+                 declare_interests: bool = True) -> None:
+        super().__init__(spec, scenario, start_s=start_s, declare_interests=declare_interests)
+        self.truth = dict(truth)
+        self.executor = executor
+        self.inspected: list[str] = []
+        self._inspecting: str | None = None
+        self._inspect_end_s = 0.0
+        self._heading_to: str | None = None
+        self._next_decide_s = start_s
+
+    def _act(self, now_s: float, wm: WorldModel) -> float:
+        decide_now = False
+        if self._inspecting is not None:
+            if now_s + _ARRIVAL_EPS_S < self._inspect_end_s:
+                return self._inspect_end_s
+            target = self._inspecting
+            self._inspecting = None
+            self.executor.complete_inspection(now_s, wm, target, self._true_class(target))
+            self.inspected.append(target)
+            decide_now = True
+        if self._heading_to is not None and not self.kinematics.moving:
+            decide_now = True
+        if decide_now or now_s >= self._next_decide_s:
+            self._apply(now_s, wm, self.executor.decide(now_s, wm, self.kinematics.position_m))
+            self._next_decide_s = now_s + self.scenario.executor_check_period_s
+        if self._inspecting is not None:
+            return self._inspect_end_s
+        return self._next_decide_s
+
+    def _apply(self, now_s: float, wm: WorldModel, action: GoTo | Inspect | Idle) -> None:
+        if isinstance(action, GoTo):
+            self.kinematics.set_goal(tuple(action.position))  # type: ignore[arg-type]
+            self._heading_to = action.target
+            self._set_status(now_s, wm, "transit")
+        elif isinstance(action, Inspect):
+            self.kinematics.set_goal(None)
+            self._heading_to = None
+            self._inspecting = action.target
+            self._inspect_end_s = now_s + self.scenario.inspection_duration_s
+            self._set_status(now_s, wm, "inspecting")
+        else:
+            self.kinematics.set_goal(None)
+            self._heading_to = None
+            self._set_status(now_s, wm, "idle")
+
+    def _true_class(self, target: str) -> str:
+        try:
+            return self.truth[target]
+        except KeyError:
+            raise KeyError(f"{self.vehicle} inspected {target!r}, which is not in the "
+                           "scenario's ground truth") from None
+
+
+def build_vehicle(scenario: Scenario, spec: VehicleSpec, targets: Sequence[TargetTruth], *,
+                  method: str, seed: int, start_s: float = 0.0,
+                  declare_interests: bool = True) -> VehicleSim:
+    """The behaviour of ``spec`` for this scenario, ground truth, method and seed."""
+    if spec.role == SEARCH_ROLE:
+        return SearchVehicle(spec, scenario, targets, start_s=start_s,
+                             declare_interests=declare_interests)
+    if spec.role == INSPECTION_ROLE:
+        rng = random.Random(f"executor:{seed}:{spec.vehicle}")
+        executor = InspectionExecutor(spec.vehicle, check_method(method), rng,
+                                      arrival_tolerance_m=scenario.arrival_tolerance_m)
+        truth = {t.entity: t.true_class for t in targets}
+        return InspectionVehicle(spec, scenario, truth, executor, start_s=start_s,
+                                 declare_interests=declare_interests)
+    raise ValueError(f"unknown role {spec.role!r} for vehicle {spec.vehicle}")

@@ -1,0 +1,66 @@
+"""Kinematics: speed-limited straight lines, distance integrated from the motion."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from channel_sim.kinematics import Kinematics
+from channel_sim.scenario import generate_targets, load_scenario
+from channel_sim.search_vehicle import SearchSensor, lawnmower_waypoints
+
+
+def test_a_vehicle_that_never_moves_has_travelled_nothing():
+    k = Kinematics((5.0, 5.0, 10.0), 0.5)
+    for t in (10.0, 100.0, 1000.0):
+        assert k.advance(t) == (5.0, 5.0, 10.0)
+    assert k.distance_m == 0.0
+
+
+def test_motion_is_capped_by_speed_and_stops_at_the_goal():
+    k = Kinematics((0.0, 0.0, 0.0), 2.0)
+    k.set_goal((30.0, 40.0, 0.0))
+    assert k.arrival_s() == pytest.approx(25.0)
+    k.advance(10.0)
+    assert k.position_m == pytest.approx((12.0, 16.0, 0.0))
+    assert k.distance_m == pytest.approx(20.0)
+    k.advance(100.0)
+    assert k.position_m == (30.0, 40.0, 0.0)
+    assert k.distance_m == pytest.approx(50.0)
+    assert not k.moving and k.arrival_s() is None
+
+
+def test_distance_counts_the_path_flown_not_the_plan():
+    k = Kinematics((0.0, 0.0, 0.0), 1.0)
+    k.set_goal((100.0, 0.0, 0.0))
+    k.advance(10.0)            # 10 m east, then turned back before reaching the goal
+    k.set_goal((0.0, 0.0, 0.0))
+    k.advance(15.0)
+    assert k.position_m == pytest.approx((5.0, 0.0, 0.0))
+    assert k.distance_m == pytest.approx(15.0)
+    assert k.track[0][0] == 0.0 and len(k.track) >= 2
+
+
+def test_time_cannot_run_backwards_and_speed_must_be_positive():
+    k = Kinematics((0.0, 0.0, 0.0), 1.0, start_s=5.0)
+    with pytest.raises(ValueError, match="back"):
+        k.advance(4.0)
+    with pytest.raises(ValueError, match="speed_mps"):
+        Kinematics((0.0, 0.0, 0.0), 0.0)
+
+
+def test_lawnmower_covers_the_area_and_sensor_reports_one_per_period():
+    s = load_scenario()
+    points = lawnmower_waypoints(s)
+    easts = sorted({p[0] for p in points})
+    assert easts[0] <= s.search_lane_spacing_m
+    assert easts[-1] >= s.area_side_m - s.search_lane_spacing_m
+    assert all(0 <= p[1] <= s.area_side_m for p in points)
+    targets = generate_targets(s, 3)
+    sensor = SearchSensor(targets)
+    assert sensor.detect(s.first_detection_s - 1) == []
+    assert [t.entity for t in sensor.detect(s.first_detection_s)] == ["target/1"]
+    assert sensor.next_detection_s() == s.first_detection_s + s.detection_period_s
+    assert len(sensor.detect(math.inf)) == len(targets) - 1
+    assert sensor.next_detection_s() is None and sensor.detected == len(targets)

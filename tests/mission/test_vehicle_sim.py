@@ -1,0 +1,89 @@
+"""Vehicle behaviours against a real world model (one service, no link)."""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Any
+
+from channel_sim.scenario import generate_targets, load_scenario
+from channel_sim.vehicle_sim import InspectionVehicle, SearchVehicle, build_vehicle
+from planner.allocator import Allocator
+from wm_client.clock import ManualClock
+from wm_client.local import LocalClient
+from wm_server.service import WorldModelService
+from wm_server.store.memory import MemoryStore
+
+
+def _value(wm: LocalClient, entity: str, prop: str) -> Any:
+    pv = wm.latest(entity, prop)
+    assert pv is not None, f"{entity} {prop} missing"
+    return pv.value
+
+
+def _world() -> LocalClient:
+    return LocalClient(WorldModelService("sauv1", MemoryStore(), clock=ManualClock()))
+
+
+def _run(steppers, until_s: float) -> None:
+    """A tiny event loop: step each (fn, wm) at the time it asked for."""
+    wake = [0.0] * len(steppers)
+    while True:
+        i = min(range(len(wake)), key=lambda k: wake[k])
+        if wake[i] > until_s:
+            return
+        fn, wm = steppers[i]
+        nxt = fn(wake[i], wm)
+        assert nxt > wake[i] or math.isinf(nxt)
+        wake[i] = nxt
+
+
+def test_search_vehicle_writes_one_target_per_period_and_introduces_itself():
+    s = load_scenario().with_overrides(targets=4)
+    targets = generate_targets(s, 5)
+    wm = _world()
+    sauv = build_vehicle(s, s.vehicles()[0], targets, method="efficient", seed=5)
+    assert isinstance(sauv, SearchVehicle)
+    _run([(sauv.step, wm)], s.first_detection_s + 2 * s.detection_period_s + 1)
+    assert _value(wm, "vehicle/sauv1", "type") == "SearchAUV"
+    assert _value(wm, "vehicle/sauv1", "capabilities") == "search"
+    found = {e.entity for e in wm.entities("Target")}
+    assert found == {"target/1", "target/2", "target/3"}
+    pv = wm.latest("target/2", "targetPosition")
+    assert pv is not None
+    assert pv.value == targets[1].position_m and pv.timestamp_s == targets[1].detect_at_s
+    assert _value(wm, "target/2", "detectedBy").id == "vehicle/sauv1"
+    assert sauv.distance_m > 0  # it flew its lawnmower
+    assert _value(wm, "vehicle/sauv1", "position") == sauv.position_m
+
+
+def test_inspection_vehicles_classify_every_target_with_its_true_class():
+    s = load_scenario().with_overrides(targets=5)
+    targets = generate_targets(s, 11)
+    wm = _world()
+    team = [build_vehicle(s, spec, targets, method="efficient", seed=11,
+                          declare_interests=False) for spec in s.vehicles()]
+    allocator = Allocator("sauv1", "efficient", random.Random(1), replan_period_s=60.0)
+    _run([(v.step, wm) for v in team] + [(allocator.step, wm)], 6000.0)
+    truth = {t.entity: t.true_class for t in targets}
+    for entity, label in truth.items():
+        assert _value(wm, entity, "classification") == label
+    inspectors = [v for v in team if isinstance(v, InspectionVehicle)]
+    assert sorted(t for v in inspectors for t in v.inspected) == sorted(truth)
+    for v in inspectors:
+        assert _value(wm, v.spec.entity, "type") == "InspectionAUV"
+        assert _value(wm, v.spec.entity, "speed_mps") == s.inspection_speed_mps
+        if v.inspected:
+            assert v.distance_m > 0
+
+
+def test_an_inspection_vehicle_without_tasks_never_moves():
+    s = load_scenario().with_overrides(targets=3)
+    targets = generate_targets(s, 2)
+    wm = _world()
+    iauv = build_vehicle(s, s.vehicles()[1], targets, method="greedy", seed=2,
+                         declare_interests=False)
+    _run([(iauv.step, wm)], 3000.0)
+    assert iauv.distance_m == 0.0
+    assert _value(wm, iauv.spec.entity, "distanceTravelled_m") == 0.0
+    assert _value(wm, iauv.spec.entity, "position") == iauv.spec.start_m
