@@ -1,0 +1,447 @@
+# Rule: the sans-I/O replication core. It is handed `now_s` and bytes and returns bytes,
+# values and its next timer time; it never reads a clock, sleeps, touches a socket or
+# imports zenoh/RDF libraries. Packets are acknowledged by packet number (a broadcast
+# serves every receiver), so gaps left by interest filtering are never mistaken for loss.
+"""SyncCore: the LinkSync implementation (interests, acks, repair, delivery policy)."""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from wm_client.interest import Interest, matches_any
+from wm_client.model import PropertyValue
+from wm_client.vocabulary import CLASS_NAMES, PROPERTIES_BY_NAME
+from wm_server.sync.auth import check_team_key
+from wm_server.sync.codec import (
+    ACK_WINDOW,
+    MAX_INTERESTS,
+    AckEntry,
+    Packet,
+    PacketBuilder,
+    PacketError,
+    decode_packet,
+    interest_hash,
+)
+from wm_server.sync.peers import FactId, PeerState
+from wm_server.sync.send_index import IndexChange, SendIndex
+from wm_server.sync.wire import WireError
+
+_MAX_SENT_RECORDS = 256
+_MAX_ADD_FAILURES = 16
+
+
+@dataclass(slots=True)
+class _SentRecord:
+    sent_s: float
+    facts: tuple[FactId, ...]
+    waiting: set[str]  # peers whose fate report for this packet we still need
+
+
+class SyncCore:
+    """Replicates PropertyValues to and from peers over a lossy broadcast link.
+
+    ``class_of(entity)`` asks the local store an entity's class (used for interest
+    matching; the core also learns classes from ``type`` values and from packets).
+    ``roster`` (every vehicle id of the team) lets packets use 1-byte vehicle ids; all
+    vehicles of a team must be given the same roster. ``heartbeat_s`` bounds the silence
+    between our packets; a packet not reported on by a peer within ``rto_s`` counts as lost
+    for it; a packet whose base time is further than ``max_packet_age_s`` from ``now_s``
+    is dropped as stale (None disables the check). ``redundant_fill`` re-sends values still
+    in flight in the space a packet has left. ``rng`` is accepted for drivers that want
+    randomised behaviour; the core itself is deterministic.
+    """
+
+    def __init__(
+        self,
+        vehicle: str,
+        team_key: bytes,
+        *,
+        class_of: Callable[[str], str | None],
+        roster: Sequence[str] | None = None,
+        rng: random.Random | None = None,
+        heartbeat_s: float = 30.0,
+        rto_s: float = 60.0,
+        max_packet_age_s: float | None = 300.0,
+        redundant_fill: bool = True,
+    ) -> None:
+        self._vehicle = vehicle
+        self._key = check_team_key(team_key)
+        self._class_of = class_of
+        self._roster: tuple[str, ...] = tuple(sorted(roster)) if roster else ()
+        if roster and vehicle not in self._roster:
+            raise ValueError(f"vehicle {vehicle!r} is not in the roster {self._roster}")
+        self._rng = rng if rng is not None else random.Random(0)
+        self.heartbeat_s = heartbeat_s
+        self.rto_s = rto_s
+        self.max_packet_age_s = max_packet_age_s
+        self.redundant_fill = redundant_fill
+        self._index = SendIndex(vehicle)
+        self._known: set[FactId] = set()
+        self._classes: dict[str, str] = {}
+        self._interests: tuple[Interest, ...] = ()
+        self._interest_hash = interest_hash(())
+        self._peers: dict[str, PeerState] = {
+            name: PeerState(name) for name in self._roster if name != vehicle
+        }
+        self._sent: dict[int, _SentRecord] = {}
+        self._next_seq: int | None = None
+        self._last_sent_s: float | None = None
+        self._now_s: float | None = None
+        self._counts: dict[str, int] = {
+            "packets_sent": 0, "bytes_sent": 0, "packets_received": 0, "bytes_received": 0,
+            "values_sent": 0, "values_resent": 0, "values_received": 0, "values_duplicate": 0,
+            "values_declined": 0, "values_unencodable": 0, "heartbeats_sent": 0,
+            "interests_sent": 0, "packets_lost_reported": 0, "packets_timed_out": 0,
+            "packet_too_small": 0,
+        }
+        self._dropped: dict[str, int] = {}
+
+    # --- LinkSync ---------------------------------------------------------------
+
+    @property
+    def vehicle(self) -> str:
+        """This vehicle's id (the packet source id)."""
+        return self._vehicle
+
+    def on_stored(self, values: Sequence[PropertyValue], now_s: float) -> None:
+        """Tell the core about values now in the local store (written here or received)."""
+        self._tick(now_s)
+        change = IndexChange()
+        for value in values:
+            self._note_value(value, change)
+        self._apply(change)
+
+    def set_local_interests(self, interests: Sequence[Interest], now_s: float) -> None:
+        """What this vehicle wants from its peers; announced over the link until confirmed."""
+        self._tick(now_s)
+        items = tuple(interests)
+        if len(items) > MAX_INTERESTS or not all(isinstance(i, Interest) for i in items):
+            raise ValueError(f"interests must be at most {MAX_INTERESTS} Interest values")
+        self._interests = items
+        self._interest_hash = interest_hash(items)
+        for peer in self._peers.values():
+            peer.confirms_my_interests = False
+
+    def receive_packet(self, data: bytes, now_s: float) -> list[PropertyValue]:
+        """Take one packet off the link; return the new values the store should keep.
+
+        Drops (and counts in ``stats()["dropped"]``) packets that are truncated, of another
+        version, fail the tag, do not decode, come from ourselves or outside the roster,
+        are stale, or replay a packet seq. Never raises.
+        """
+        try:
+            self._tick(now_s)
+            self._counts["bytes_received"] += len(data)
+            packet = decode_packet(data, self._key, self._roster)
+            return self._accept(packet, now_s)
+        except PacketError as exc:
+            self._drop(exc.reason)
+        except Exception:  # a bug of ours must not stop the daemon; count it
+            self._drop("internal_error")
+        return []
+
+    def packet_to_send(self, now_s: float, max_bytes: int) -> bytes | None:
+        """The packet to transmit in this vehicle's slot now (at most max_bytes), if any."""
+        self._tick(now_s)
+        self._expire(now_s)
+        owe_ack = any(p.owes_ack for p in self._peers.values())
+        owe_interests = self._owes_interests()
+        heard_unconfirmed = any(
+            not p.confirms_my_interests for p in self._peers.values() if p.last_heard_s is not None
+        )
+        data = any(p.want for p in self._peers.values())
+        heartbeat = self._last_sent_s is None or now_s - self._last_sent_s >= self.heartbeat_s
+        if not (data or owe_ack or heard_unconfirmed or heartbeat):
+            return None
+        builder = self._builder(now_s, max_bytes)
+        if not builder.fits():
+            self._counts["packet_too_small"] += 1
+            return None
+        builder.set_acks(self._ack_entries())
+        if owe_interests:
+            builder.set_interests(self._interests)
+        self._fill(builder)
+        packet = builder.finish()
+        self._record_sent(builder, now_s)
+        self._counts["packets_sent"] += 1
+        self._counts["bytes_sent"] += len(packet)
+        if builder.has_interests:
+            self._counts["interests_sent"] += 1
+        if not builder.values:
+            self._counts["heartbeats_sent"] += 1
+        return packet
+
+    def next_timer_s(self) -> float | None:
+        """When the core next wants to be asked for a packet even with nothing new."""
+        if self._now_s is None:
+            return None
+        if self._last_sent_s is None or any(
+            p.want or p.owes_ack or (p.last_heard_s is not None and not p.confirms_my_interests)
+            for p in self._peers.values()
+        ):
+            return self._now_s
+        return self._last_sent_s + self.heartbeat_s
+
+    def peers_heard(self) -> dict[str, float]:
+        """Peer vehicle id -> mission time of the last authentic packet heard from it."""
+        return {
+            name: p.last_heard_s for name, p in self._peers.items() if p.last_heard_s is not None
+        }
+
+    def stats(self) -> dict[str, Any]:
+        """Counters: packets sent/received/dropped (by reason), bytes, values sent/received."""
+        out: dict[str, Any] = dict(self._counts)
+        out["dropped"] = dict(self._dropped)
+        out["packets_dropped"] = sum(self._dropped.values())
+        out["candidates"] = len(self._index.candidates)
+        out["peers"] = {
+            name: {
+                "last_heard_s": p.last_heard_s,
+                "pending_values": len(p.want),
+                "inflight_values": len(p.inflight),
+                "held_values": len(p.held),
+                "has_interests": p.interests is not None,
+                "confirms_my_interests": p.confirms_my_interests,
+            }
+            for name, p in sorted(self._peers.items())
+        }
+        return out
+
+    # --- receiving --------------------------------------------------------------
+
+    def _drop(self, reason: str) -> None:
+        self._dropped[reason] = self._dropped.get(reason, 0) + 1
+
+    def _accept(self, packet: Packet, now_s: float) -> list[PropertyValue]:
+        source = packet.source
+        if source == self._vehicle:
+            self._drop("own_source")
+            return []
+        if self._roster and source not in self._roster:
+            self._drop("unknown_source")
+            return []
+        if self.max_packet_age_s is not None and abs(now_s - packet.base_time_s) > (
+            self.max_packet_age_s
+        ):
+            self._drop("stale")
+            return []
+        peer = self._peers.get(source)
+        if peer is None:
+            peer = self._peers[source] = PeerState(source)
+        if not peer.window.is_fresh(packet.packet_seq):
+            self._drop("replay")
+            return []
+        peer.window.record(packet.packet_seq)
+        peer.last_heard_s = now_s
+        self._counts["packets_received"] += 1
+        if packet.interests is not None and interest_hash(packet.interests) != peer.interest_hash:
+            peer.interests = packet.interests
+            peer.interest_hash = interest_hash(packet.interests)
+            self._rebuild_want(peer)
+            peer.owes_ack = True
+        mine = [a for a in packet.acks if a.peer == self._vehicle]
+        peer.confirms_my_interests = bool(mine) and mine[0].interest_hash == self._interest_hash
+        if mine:
+            self._on_ack(peer, mine[0])
+        return self._take_values(packet, peer)
+
+    def _take_values(self, packet: Packet, peer: PeerState) -> list[PropertyValue]:
+        if packet.values:
+            peer.owes_ack = True
+        change = IndexChange()
+        fresh: list[PropertyValue] = []
+        for item in packet.values:
+            value = item.value
+            if item.entity_class is not None:
+                self._learn_class(value.entity, item.entity_class)
+            cls = item.entity_class or self._class(value.entity)
+            if not matches_any(self._interests, value.entity, cls, value.prop):
+                self._counts["values_declined"] += 1
+                continue
+            if value.fact_id in self._known:
+                self._counts["values_duplicate"] += 1
+                continue
+            self._note_value(value, change)
+            fresh.append(value)
+        self._counts["values_received"] += len(fresh)
+        self._apply(change)
+        return fresh
+
+    def _on_ack(self, peer: PeerState, ack: AckEntry) -> None:
+        for seq in sorted(self._sent):
+            if seq > ack.highest_seq:
+                break
+            record = self._sent[seq]
+            if peer.name not in record.waiting:
+                continue
+            back = ack.highest_seq - 1 - seq
+            heard = seq == ack.highest_seq or (
+                back < ACK_WINDOW and not (ack.missing_mask >> back) & 1
+            )
+            for fact in record.facts:
+                if heard:
+                    if fact in peer.want:
+                        peer.mark_held(fact)
+                else:
+                    peer.mark_lost(fact, seq)
+            if not heard:
+                self._counts["packets_lost_reported"] += 1
+            self._resolve(seq, peer.name)
+
+    def _resolve(self, seq: int, peer: str) -> None:
+        record = self._sent[seq]
+        record.waiting.discard(peer)
+        if not record.waiting:
+            del self._sent[seq]
+
+    def _expire(self, now_s: float) -> None:
+        overflow = len(self._sent) - _MAX_SENT_RECORDS
+        for seq in sorted(self._sent):
+            record = self._sent[seq]
+            if now_s - record.sent_s < self.rto_s and overflow <= 0:
+                break
+            overflow -= 1
+            for name in list(record.waiting):
+                peer = self._peers[name]
+                for fact in record.facts:
+                    peer.mark_lost(fact, seq)
+                self._counts["packets_timed_out"] += 1
+            del self._sent[seq]
+
+    # --- knowledge of values and classes ----------------------------------------
+
+    def _tick(self, now_s: float) -> None:
+        if self._now_s is None or now_s > self._now_s:
+            self._now_s = now_s
+
+    def _note_value(self, value: PropertyValue, change: IndexChange) -> None:
+        self._known.add(value.fact_id)
+        if value.prop == "type" and isinstance(value.value, str) and value.value in CLASS_NAMES:
+            self._learn_class(value.entity, value.value)
+        self._index.add(value, change)
+
+    def _class(self, entity: str) -> str | None:
+        cls = self._classes.get(entity)
+        if cls is None:
+            try:
+                cls = self._class_of(entity)
+            except Exception:
+                cls = None
+            if cls is not None and cls in CLASS_NAMES:
+                self._classes[entity] = cls
+            else:
+                cls = None
+        return cls
+
+    def _learn_class(self, entity: str, cls: str) -> None:
+        if self._classes.get(entity) == cls:
+            return
+        self._classes[entity] = cls
+        facts = self._index.by_entity.get(entity, ())
+        for peer in self._peers.values():
+            for fact in facts:
+                self._reconsider(peer, self._index.candidates[fact])
+
+    def _reconsider(self, peer: PeerState, value: PropertyValue) -> None:
+        fact = value.fact_id
+        if fact in peer.held:
+            return
+        if peer.wants(value.entity, self._class(value.entity), value.prop):
+            peer.want.add(fact)
+        else:
+            peer.want.discard(fact)
+            peer.inflight.pop(fact, None)
+
+    def _rebuild_want(self, peer: PeerState) -> None:
+        peer.want.clear()
+        peer.inflight.clear()
+        for value in self._index.candidates.values():
+            self._reconsider(peer, value)
+
+    def _apply(self, change: IndexChange) -> None:
+        for peer in self._peers.values():
+            for fact in change.removed:
+                peer.want.discard(fact)
+                peer.inflight.pop(fact, None)
+            for value in change.added:
+                self._reconsider(peer, value)
+
+    # --- sending ----------------------------------------------------------------
+
+    def _owes_interests(self) -> bool:
+        return any(not p.confirms_my_interests for p in self._peers.values()) or not self._peers
+
+    def _builder(self, now_s: float, max_bytes: int) -> PacketBuilder:
+        if self._next_seq is None:
+            # Packet numbers start at the boot time in ms: a restarted core numbers above
+            # everything its previous life sent (fewer than 1000 packets per second).
+            self._next_seq = max(0, int(now_s * 1000))
+        return PacketBuilder(
+            key=self._key, source=self._vehicle, packet_seq=self._next_seq,
+            base_time_s=now_s, interest_hash=self._interest_hash, max_bytes=max_bytes,
+            roster=self._roster,
+        )
+
+    def _ack_entries(self) -> list[AckEntry]:
+        return [
+            AckEntry(p.name, p.window.highest_seq, p.window.missing_mask(), p.interest_hash)
+            for p in sorted(self._peers.values(), key=lambda p: p.name)
+            if p.window.highest_seq is not None
+        ]
+
+    def _fill(self, builder: PacketBuilder) -> None:
+        fresh: set[FactId] = set()
+        again: dict[FactId, int] = {}
+        for peer in self._peers.values():
+            fresh |= peer.pending()
+            for fact, seq in peer.inflight.items():
+                again[fact] = min(seq, again.get(fact, seq))
+        candidates = self._index.candidates
+        order = sorted(fresh, key=lambda f: (self._priority(candidates[f]), f[1]))
+        self._add_all(builder, order, resend=False)
+        if self.redundant_fill:
+            rest = sorted(set(again) - fresh, key=lambda f: (again[f], f[1]))
+            self._add_all(builder, rest, resend=True)
+
+    def _add_all(self, builder: PacketBuilder, facts: list[FactId], *, resend: bool) -> None:
+        failures = 0
+        for fact in facts:
+            value = self._index.candidates[fact]
+            try:
+                added = builder.try_add(value, self._class(value.entity))
+            except (WireError, KeyError, OverflowError):
+                self._counts["values_unencodable"] += 1
+                continue
+            if added:
+                failures = 0
+                self._counts["values_resent" if resend else "values_sent"] += 1
+            else:
+                failures += 1
+                if failures >= _MAX_ADD_FAILURES:
+                    return
+
+    @staticmethod
+    def _priority(value: PropertyValue) -> int:
+        term = PROPERTIES_BY_NAME.get(value.prop)
+        return term.priority if term is not None else 99
+
+    def _record_sent(self, builder: PacketBuilder, now_s: float) -> None:
+        assert self._next_seq is not None
+        seq = self._next_seq
+        self._next_seq += 1
+        self._last_sent_s = now_s
+        facts = tuple(v.fact_id for v in builder.values)
+        for peer in self._peers.values():
+            if builder.ack_count:
+                peer.owes_ack = False
+        waiting: set[str] = set()
+        for peer in self._peers.values():
+            for fact in facts:
+                if fact in peer.want:
+                    peer.inflight[fact] = seq
+                    waiting.add(peer.name)
+        if waiting:
+            self._sent[seq] = _SentRecord(now_s, facts, waiting)

@@ -1,0 +1,54 @@
+# Rule: what this vehicle knows about one peer: what it asked for, what we heard from it,
+# and which of our own values it holds or still needs. Pure bookkeeping, no I/O.
+"""Per-peer replication state of the sync core."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from wm_client.interest import Interest, matches_any
+from wm_server.sync.replay import ReceiveWindow
+
+FactId = tuple[str, int]
+
+
+@dataclass(slots=True)
+class PeerState:
+    """One peer, as seen from this vehicle.
+
+    ``want``: our candidate facts that match the peer's interests and that it is not known
+    to hold. ``inflight``: facts of ``want`` sent in a packet (its seq) whose fate the peer
+    has not yet reported. ``held``: our facts the peer acknowledged (stored or declined).
+    """
+
+    name: str
+    interests: tuple[Interest, ...] | None = None
+    interest_hash: int = 0
+    window: ReceiveWindow = field(default_factory=ReceiveWindow)
+    last_heard_s: float | None = None
+    held: set[FactId] = field(default_factory=set)
+    want: set[FactId] = field(default_factory=set)
+    inflight: dict[FactId, int] = field(default_factory=dict)
+    confirms_my_interests: bool = False
+    owes_ack: bool = False
+
+    def wants(self, entity: str, entity_class: str | None, prop: str) -> bool:
+        """True if the peer's interests (as we hold them) match this value."""
+        return self.interests is not None and matches_any(
+            self.interests, entity, entity_class, prop
+        )
+
+    def pending(self) -> set[FactId]:
+        """Facts the peer wants that are not in flight to it."""
+        return self.want.difference(self.inflight)
+
+    def mark_held(self, fact: FactId) -> None:
+        """The peer acknowledged ``fact``."""
+        self.held.add(fact)
+        self.want.discard(fact)
+        self.inflight.pop(fact, None)
+
+    def mark_lost(self, fact: FactId, packet_seq: int) -> None:
+        """The packet ``packet_seq`` carrying ``fact`` did not reach the peer."""
+        if self.inflight.get(fact) == packet_seq:
+            del self.inflight[fact]
