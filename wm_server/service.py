@@ -97,10 +97,10 @@ class WorldModelService:
         with self._lock:
             batch_classes: dict[str, str] = {}
             checked: list[tuple[str, str, Any, float]] = []
+            domains: list[str] = []
             for index, nv in enumerate(values):
                 if not isinstance(nv, NewValue):
                     raise InvalidKnowledge(f"values[{index}] is not a NewValue")
-                where = _item(index, nv.entity, nv.prop)
                 try:
                     check_entity_id(nv.entity)
                     term = property_term(nv.prop)
@@ -111,20 +111,23 @@ class WorldModelService:
                         check_class(value)
                         batch_classes[nv.entity] = value
                 except InvalidKnowledge as exc:
-                    raise InvalidKnowledge(f"{where}: {exc}") from None
+                    raise InvalidKnowledge(f"{_item(index, nv.entity, nv.prop)}: {exc}") from None
                 checked.append((nv.entity, nv.prop, value, timestamp_s))
+                domains.append(term.domain)
+            known: dict[str, str | None] = {}
             for index, (entity, prop, _value, _t) in enumerate(checked):
-                cls = batch_classes.get(entity) or self.store.entity_class(entity)
+                if entity not in known:
+                    known[entity] = batch_classes.get(entity) or self.store.entity_class(entity)
+                cls = known[entity]
                 if cls is None:
                     raise InvalidKnowledge(
                         f"{_item(index, entity, prop)}: the class of {entity} is not known; "
                         "assert its 'type' first or in the same batch"
                     )
-                domain = property_term(prop).domain
-                if cls not in CLASS_NAMES or not is_subclass(cls, domain):
+                if not _fits(cls, domains[index]):
                     raise InvalidKnowledge(
-                        f"{_item(index, entity, prop)}: property {prop!r} applies to {domain}, "
-                        f"but {entity} is a {cls}"
+                        f"{_item(index, entity, prop)}: property {prop!r} applies to "
+                        f"{domains[index]}, but {entity} is a {cls}"
                     )
             first = self._next_seq
             stored = [
@@ -305,6 +308,19 @@ class WorldModelService:
         from wm_server.requests import handle_request
 
         return handle_request(self, op, payload)
+
+
+_FITS: dict[tuple[str, str], bool] = {}
+
+
+def _fits(cls: str, domain: str) -> bool:
+    """True if entities of ``cls`` may carry properties of ``domain`` (memoised)."""
+    key = (cls, domain)
+    fits = _FITS.get(key)
+    if fits is None:
+        fits = cls in CLASS_NAMES and is_subclass(cls, domain)
+        _FITS[key] = fits
+    return fits
 
 
 def _valid_link_value(pv: object) -> bool:

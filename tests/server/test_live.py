@@ -4,10 +4,9 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import signal
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -22,7 +21,7 @@ from wm_client.interest import Interest
 from wm_client.model import EntityRef, NewValue, PropertyValue
 from wm_client.transport import Session
 
-from .conftest import REPO, LiveServer
+from .conftest import LiveServer
 
 pytestmark = pytest.mark.live
 
@@ -151,20 +150,28 @@ def test_unreachable_endpoint_and_wrong_vehicle(server: LiveServer,
     assert time.monotonic() - started < 3.0
 
 
-def test_query_cli_prints_json(server: LiveServer) -> None:
-    def cli(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run(
-            [sys.executable, "-m", "auvwm.cli", "query", "--connect", server.endpoint,
-             "--vehicle", "sauv1", *args], cwd=REPO, capture_output=True, text=True, timeout=30)
+def test_query_cli_prints_json(server: LiveServer, capsys: pytest.CaptureFixture[str]) -> None:
+    from auvwm.commands import query
 
-    done = cli("assert", "mission/main", "type", "Mission")
-    assert done.returncode == 0, done.stderr
-    assert cli("assert", "mission/main", "missionState", "running").returncode == 0
-    latest = cli("latest", "mission/main", "missionState")
-    assert json.loads(latest.stdout)["value"] == "running"
-    refused = cli("latest", "mission/main", "colour")
-    assert refused.returncode == 1 and "unknown property" in refused.stderr
-    assert json.loads(cli("stats").stdout)["vehicle"] == "sauv1"
+    def cli(*args: str) -> tuple[int, str, str]:
+        parser = argparse.ArgumentParser()
+        query.add_arguments(parser)
+        code = query.run(parser.parse_args(
+            ["--connect", server.endpoint, "--vehicle", "sauv1", *args]))
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    code, _, err = cli("assert", "mission/main", "type", "Mission")
+    assert code == 0, err
+    assert cli("assert", "mission/main", "missionState", "running")[0] == 0
+    code, out, _ = cli("latest", "mission/main", "missionState")
+    assert code == 0 and json.loads(out)["value"] == "running"
+    code, _, err = cli("latest", "mission/main", "colour")
+    assert code == 1 and "unknown property" in json.loads(err)["error"]["message"]
+    assert json.loads(cli("stats")[1])["vehicle"] == "sauv1"
+    code, _, err = cli("--timeout", "1", "history", "mission/main", "missionState",
+                       "--start", "nan")
+    assert code == 1 and "finite" in err
 
 
 def test_sigterm_exits_cleanly_and_restart_keeps_data(
