@@ -187,7 +187,7 @@ class PacketBuilder:
         self._acks = _packed([])
         self._interests = _packed(None)
         self._groups: list[list[bytes]] = []  # per group: [entity, cls, 4 fields per value]
-        self._group_entity: str | None = None
+        self._group_key: tuple[str, str | None] | None = None
         self._groups_bytes = 0  # packed size of every group but the open (last) one
         self._prev_seq = 0
         self._prev_units = self._base_units
@@ -251,7 +251,7 @@ class PacketBuilder:
             _packed(self._prev_units - units),
             _packed(value.seq - self._prev_seq),
         ]
-        extend = self._group_entity == value.entity
+        extend = self._group_key == (value.entity, entity_class)
         if extend:
             self._groups[-1].extend(fields)
         else:
@@ -262,7 +262,7 @@ class PacketBuilder:
                 *fields,
             ])
         if self.fits():
-            self._group_entity = value.entity
+            self._group_key = (value.entity, entity_class)
             self._prev_units = units
             self._prev_seq = value.seq
             self.values.append(value)

@@ -367,7 +367,8 @@ class SyncCore:
                 peer.want.discard(fact)
                 peer.inflight.pop(fact, None)
             for value in change.added:
-                self._reconsider(peer, value)
+                if value.fact_id in self._index.candidates:
+                    self._reconsider(peer, value)
 
     # --- sending ----------------------------------------------------------------
 

@@ -1,0 +1,221 @@
+# Rule: SyncCore unit behaviour on a hand-set timeline: drops with reasons, interests,
+# delivery policy, priorities, acks, heartbeats, and the sans-I/O boundary.
+"""Unit tests of SyncCore driven by hand, packet by packet."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tests.sync.strategies import KEY, ROSTER
+from wm_client.interest import Interest
+from wm_client.model import EntityRef, PropertyValue
+from wm_server.sync.codec import decode_packet
+from wm_server.sync.core import SyncCore
+
+SYNC_DIR = Path(__file__).resolve().parents[2] / "wm_server" / "sync"
+FORBIDDEN = {"zenoh", "rdflib", "pyoxigraph", "socket", "time", "threading", "asyncio"}
+CLASSES = {"target/1": "Target", "target/2": "Target", "task/1": "InspectionTask",
+           "vehicle/iauv1": "InspectionAUV", "vehicle/sauv1": "SearchAUV"}
+
+
+def core(name: str, **options) -> SyncCore:
+    return SyncCore(name, KEY, class_of=CLASSES.get, roster=ROSTER, **options)
+
+
+def pv(entity, prop, value, t_s, source="sauv1", seq=1):
+    return PropertyValue(entity, prop, value, t_s, source, seq)
+
+
+def handshake(sender: SyncCore, receivers: list[SyncCore], now_s: float = 0.0) -> float:
+    """Let every core announce its interests and confirm the others'; return the time."""
+    everyone = [sender, *receivers]
+    for _ in range(2):
+        for c in everyone:
+            data = c.packet_to_send(now_s, 512)
+            now_s += 1.0
+            for other in everyone:
+                if other is not c and data is not None:
+                    other.receive_packet(data, now_s)
+    return now_s
+
+
+def test_sync_modules_import_no_io_and_use_no_global_random():
+    for path in sorted(SYNC_DIR.glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+                if node.module == "random":
+                    assert [a.name for a in node.names] == ["Random"], path
+            assert not {n.split(".")[0] for n in names} & FORBIDDEN, (path, names)
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id == "random"):
+                assert node.attr == "Random", (path, node.attr)
+    code = ("import sys; before = set(sys.modules); "
+            "import wm_server.sync.core, wm_server.sync.sim; "
+            f"print(sorted(m for m in set(sys.modules) - before "
+            f"if m.split('.')[0] in {sorted(FORBIDDEN)!r}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=SYNC_DIR.parents[1])
+    assert out.stdout.strip() == "[]"
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.binary(max_size=600), st.booleans())
+def test_arbitrary_bytes_never_raise_and_are_counted(data, versioned):
+    c = core("iauv1")
+    if versioned:
+        data = b"\xa1" + data
+    assert c.receive_packet(data, 10.0) == []
+    stats = c.stats()
+    assert stats["packets_dropped"] == 1 and stats["packets_received"] == 0
+    assert set(stats["dropped"]) <= {"truncated", "bad_version", "bad_tag"}
+
+
+def test_receive_never_raises_on_non_bytes():
+    c = core("iauv1")
+    assert c.receive_packet("not bytes", 1.0) == []  # type: ignore[arg-type]
+    assert c.stats()["packets_dropped"] == 1
+
+
+def test_replays_are_dropped_and_reordering_inside_the_window_is_not():
+    a, b = core("sauv1"), core("iauv1")
+    first = a.packet_to_send(0.0, 512)
+    second = a.packet_to_send(40.0, 512)
+    assert first is not None and second is not None
+    b.receive_packet(second, 42.0)
+    b.receive_packet(first, 42.5)  # older but never heard: accepted
+    b.receive_packet(first, 43.0)
+    b.receive_packet(second, 43.0)
+    stats = b.stats()
+    assert stats["packets_received"] == 2
+    assert stats["dropped"] == {"replay": 2}
+
+
+def test_own_stale_unknown_and_forged_packets_are_dropped():
+    a = core("sauv1")
+    data = a.packet_to_send(0.0, 512)
+    assert data is not None
+    a.receive_packet(data, 1.0)
+    b = core("iauv1", max_packet_age_s=60.0)
+    b.receive_packet(data, 500.0)
+    stranger = SyncCore("intruder", KEY, class_of=CLASSES.get)
+    b.receive_packet(stranger.packet_to_send(500.0, 512) or b"", 501.0)
+    outsider = SyncCore("sauv1", b"x" * 32, class_of=CLASSES.get, roster=ROSTER)
+    b.receive_packet(outsider.packet_to_send(500.0, 512) or b"", 501.0)
+    assert a.stats()["dropped"] == {"own_source": 1}
+    assert b.stats()["dropped"] == {"stale": 1, "unknown_source": 1, "bad_tag": 1}
+    assert b.peers_heard() == {}
+
+
+def test_restarted_sender_is_not_taken_for_a_replay():
+    a, b = core("sauv1"), core("iauv1")
+    for t_s in (0.0, 30.0, 60.0):  # heartbeats
+        b.receive_packet(a.packet_to_send(t_s, 512) or b"", t_s + 2)
+    reborn = core("sauv1")
+    b.receive_packet(reborn.packet_to_send(70.0, 512) or b"", 72.0)
+    assert b.stats()["packets_received"] == 4 and b.peers_heard() == {"sauv1": 72.0}
+
+
+def test_only_values_a_peer_asked_for_are_sent_and_kept():
+    a, b, c = core("sauv1"), core("iauv1"), core("iauv2")
+    b.set_local_interests([Interest("Target", ("targetPosition",))], 0.0)
+    c.set_local_interests([Interest("Vehicle")], 0.0)
+    now_s = handshake(a, [b, c])
+    a.on_stored([
+        pv("target/1", "targetPosition", (1.0, 2.0, 3.0), 1.0, seq=1),
+        pv("target/1", "detectedBy", EntityRef("vehicle/sauv1"), 1.0, seq=2),
+        pv("mission/main", "missionState", "running", 1.0, seq=3),
+    ], now_s)
+    data = a.packet_to_send(now_s, 512)
+    assert data is not None
+    sent = decode_packet(data, KEY, ROSTER).values
+    assert [v.value.prop for v in sent] == ["targetPosition"]
+    got_b = b.receive_packet(data, now_s + 2)
+    got_c = c.receive_packet(data, now_s + 2)
+    assert [v.prop for v in got_b] == ["targetPosition"] and got_c == []
+    assert c.stats()["values_declined"] == 1
+
+
+def test_latest_sends_only_the_newest_and_priorities_order_the_queue():
+    a, b = core("sauv1"), core("iauv1")
+    b.set_local_interests([Interest()], 0.0)
+    now_s = handshake(a, [b])
+    values = [pv("vehicle/sauv1", "position", (float(i), 0.0, 5.0), 10.0 + i, seq=i)
+              for i in range(1, 6)]
+    values.append(pv("task/1", "assignee", EntityRef("vehicle/iauv1"), 16.0, seq=6))
+    values.append(pv("task/1", "assignee", EntityRef("vehicle/iauv2"), 17.0, seq=7))
+    values.append(pv("target/2", "targetPosition", (4.0, 4.0, 4.0), 18.0, seq=8))
+    a.on_stored(values, now_s)
+    data = a.packet_to_send(now_s, 512)
+    assert data is not None
+    sent = [v.value for v in decode_packet(data, KEY, ROSTER).values]
+    assert [(v.prop, v.seq) for v in sent] == [("assignee", 7), ("targetPosition", 8),
+                                              ("position", 5)]
+
+
+def test_acknowledged_values_are_not_sent_again_and_lost_ones_are():
+    a, b = core("sauv1", redundant_fill=False), core("iauv1")
+    b.set_local_interests([Interest("Target")], 0.0)
+    now_s = handshake(a, [b])
+    a.on_stored([pv("target/1", "targetPosition", (1.0, 2.0, 3.0), 1.0, seq=1)], now_s)
+    lost = a.packet_to_send(now_s, 512)
+    assert lost is not None and decode_packet(lost, KEY, ROSTER).values
+    # a is still waiting for b's report: the in-flight value is not repeated yet
+    data = a.packet_to_send(now_s + 30.0, 512)
+    assert data is not None and not decode_packet(data, KEY, ROSTER).values
+    b.receive_packet(data, now_s + 32.0)  # b sees a gap: the packet before is missing
+    report = b.packet_to_send(now_s + 33.0, 512)
+    assert report is not None
+    a.receive_packet(report, now_s + 35.0)
+    retry = a.packet_to_send(now_s + 40.0, 512)
+    assert retry is not None and len(decode_packet(retry, KEY, ROSTER).values) == 1
+    assert len(b.receive_packet(retry, now_s + 42.0)) == 1
+    a.receive_packet(b.packet_to_send(now_s + 43.0, 512) or b"", now_s + 45.0)
+    assert a.stats()["peers"]["iauv1"] == {
+        "last_heard_s": now_s + 45.0, "pending_values": 0, "inflight_values": 0,
+        "held_values": 1, "has_interests": True, "confirms_my_interests": True}
+    assert a.packet_to_send(now_s + 50.0, 512) is None  # nothing to say, heartbeat not due
+
+
+def test_heartbeat_timer_and_peers_heard():
+    a, b = core("sauv1", heartbeat_s=30.0), core("iauv1", heartbeat_s=30.0)
+    assert a.next_timer_s() is None
+    now_s = handshake(a, [b])
+    assert a.packet_to_send(now_s, 512) is None
+    timer_s = a.next_timer_s()
+    assert timer_s is not None and now_s < timer_s <= now_s + 30.0
+    beat = a.packet_to_send(timer_s, 512)
+    assert beat is not None and len(beat) < 60
+    b.receive_packet(beat, timer_s + 2.0)
+    assert b.peers_heard() == {"sauv1": timer_s + 2.0}
+    assert a.stats()["heartbeats_sent"] >= 1
+
+
+def test_tiny_max_bytes_gives_no_packet():
+    a = core("sauv1")
+    assert a.packet_to_send(0.0, 10) is None
+    assert a.stats()["packet_too_small"] == 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(0, 700), min_size=1, max_size=8), st.integers(1, 60))
+def test_core_packets_never_exceed_max_bytes(limits, count):
+    a, b = core("sauv1"), core("iauv1")
+    b.set_local_interests([Interest()], 0.0)
+    now_s = handshake(a, [b])
+    a.on_stored([pv(f"target/{i}", "targetPosition", (i * 1.5, -i * 100.25, 7.0), now_s, seq=i)
+                 for i in range(1, count + 1)], now_s)
+    for limit in limits:
+        now_s += 10.0
+        data = a.packet_to_send(now_s, limit)
+        assert data is None or len(data) <= limit
