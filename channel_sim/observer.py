@@ -81,7 +81,8 @@ class MissionObserver:
             ]
             if delays:
                 summary[prop] = {"count": float(len(delays)),
-                                 "mean_s": sum(delays) / len(delays), "max_s": max(delays)}
+                                 "mean_s": round(sum(delays) / len(delays), 3),
+                                 "max_s": round(max(delays), 3)}
         return summary
 
     def first_arrivals(self) -> Mapping[str, Mapping[str, Mapping[str, float]]]:
@@ -90,7 +91,7 @@ class MissionObserver:
         for receipt in self.receipts:
             if receipt.value.prop in out:
                 per_vehicle = out[receipt.value.prop].setdefault(receipt.value.entity, {})
-                per_vehicle.setdefault(receipt.vehicle, receipt.received_s)
+                per_vehicle.setdefault(receipt.vehicle, round(receipt.received_s, 3))
         return out
 
     def as_json(self) -> dict[str, Any]:

@@ -1,0 +1,149 @@
+# Rule: `auvwm mission` only parses flags, runs one mission in the simulated driver, and
+# presents the result (rich summary, JSON, plot, log). All behaviour is in channel_sim.
+"""``auvwm mission``: one simulated archaeology mission."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+COMMAND = "mission"
+HELP = "Run one archaeology mission in the simulated driver and summarise it."
+METHODS = ("efficient", "greedy", "improved")
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def rate(text: str) -> float:
+    """An argparse type: a packet error rate in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), got {text!r}") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(
+            f"must be in [0, 1) (at 1 nothing ever arrives), got {value}")
+    return value
+
+
+def seed_int(text: str) -> int:
+    """An argparse type: a non-negative integer seed."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``auvwm mission``."""
+    parser.add_argument("--method", choices=METHODS, default=None,
+                        help="allocation method (default: the scenario's)")
+    parser.add_argument("--targets", type=positive_int, default=None,
+                        help="number of targets (default: the scenario's)")
+    parser.add_argument("--inspection-vehicles", type=positive_int, default=None,
+                        help="number of inspection vehicles (default: the scenario's)")
+    parser.add_argument("--per", type=rate, default=None,
+                        help="packet error rate (default: the scenario's)")
+    parser.add_argument("--seed", type=seed_int, default=1, help="seed of targets and channel")
+    parser.add_argument("--scenario", default=None, metavar="FILE",
+                        help="scenario TOML file (default: scenarios/paper.toml)")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--plot", default=None, metavar="FILE.png",
+                        help="draw vehicle tracks and targets (like the paper's Fig. 1)")
+    parser.add_argument("--log", default=None, metavar="DIR",
+                        help="write the mission log (every value and when it reached each "
+                             "vehicle) for `auvwm replay`")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the mission; 0 if it completed, 1 if it hit the time limit, 2 on bad input."""
+    from channel_sim.mission_log import write_log
+    from channel_sim.mission_sim import MissionConfig, run_mission
+    from channel_sim.scenario import ScenarioError, load_scenario
+
+    if args.plot is not None and not str(args.plot).lower().endswith(".png"):
+        print(f"auvwm mission: error: --plot must name a .png file, got {args.plot!r}",
+              file=sys.stderr)
+        return 2
+    try:
+        scenario = load_scenario(args.scenario)
+        config = MissionConfig(scenario, seed=args.seed, method=args.method,
+                               targets=args.targets, per=args.per,
+                               inspection_vehicles=args.inspection_vehicles)
+        config.resolved()
+    except ScenarioError as exc:
+        print(f"auvwm mission: error: {exc}", file=sys.stderr)
+        return 2
+    started = time.perf_counter()
+    result = run_mission(config)
+    wall_s = time.perf_counter() - started
+    if args.log is not None:
+        write_log(args.log, result.summary, result.receipts)
+    if args.plot is not None:
+        from channel_sim.plotting import plot_mission
+
+        s = result.summary
+        resolved = result.scenario or scenario
+        plot_mission(args.plot, area_side_m=resolved.area_side_m, tracks=result.tracks,
+                     targets=result.targets, assignees=result.assignees,
+                     title=f"{s['method']}, {s['targets']} targets, PER {s['per']:.1f}, "
+                           f"seed {s['seed']}")
+    if args.json:
+        print(json.dumps(result.summary, sort_keys=True))
+    else:
+        _print_summary(result.summary, wall_s, args)
+    return 0 if result.completed else 1
+
+
+def _print_summary(s: dict[str, Any], wall_s: float, args: argparse.Namespace) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    done = s["completion_time_s"]
+    state = (f"[green]completed in {done / 60:.2f} min[/green]" if s["completed"]
+             else f"[red]NOT completed by the {s['time_limit_s'] / 60:.0f} min limit[/red]")
+    console.print(f"[bold]Mission[/bold] {s['scenario']}: {s['method']}, {s['targets']} "
+                  f"targets, {s['inspection_vehicles']} inspection vehicles, PER "
+                  f"{s['per']:.2f}, seed {s['seed']}: {state} "
+                  f"(simulated in {wall_s:.2f} s)")
+    console.print(f"Inspection vehicles travelled [bold]{s['total_distance_m']:.1f} m[/bold] "
+                  f"(offline optimum {s['optimum_distance_m']:.1f} m, ratio "
+                  f"{s['optimum_ratio']:.3f}); the search vehicle {s['search_distance_m']:.1f} m.")
+    vehicles = Table(title="Vehicles")
+    for col in ("vehicle", "distance (m)", "inspected", "packets sent", "bytes sent",
+                "packets heard", "classifications held"):
+        vehicles.add_column(col, justify="right" if col != "vehicle" else "left")
+    for v, dist in s["distance_per_vehicle_m"].items():
+        link = s["link_by_vehicle"].get(v, {})
+        vehicles.add_row(v, f"{dist:.1f}", str(len(s["inspected_by_vehicle"].get(v, []))),
+                         str(link.get("packets_sent", 0)), str(link.get("bytes_sent", 0)),
+                         str(link.get("packets_received", 0)),
+                         f"{s['classified_counts'].get(v, 0)}/{s['targets']}")
+    console.print(vehicles)
+    latency = Table(title="Knowledge latency to the other vehicles (value timestamp → arrival)")
+    for col in ("knowledge", "copies", "mean (s)", "max (s)"):
+        latency.add_column(col, justify="right" if col != "knowledge" else "left")
+    for prop, row in s["knowledge_latency_s"].items():
+        latency.add_row(prop, f"{row['count']:.0f}", f"{row['mean_s']:.1f}", f"{row['max_s']:.1f}")
+    console.print(latency)
+    console.print(f"Link: {s['packets_sent']} packets sent, {s['packets_delivered']} copies "
+                  f"delivered, {s['packets_lost']} lost; {s['bytes_sent']} bytes sent.")
+    if args.log is None and args.plot is None:
+        console.print("[dim]Try --plot mission.png, --log DIR then `auvwm replay DIR`, "
+                      "--per 0.8, --json.[/dim]")

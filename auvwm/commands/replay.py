@@ -1,0 +1,88 @@
+# Rule: `auvwm replay` rebuilds one vehicle's world model at a mission time from a mission
+# log alone, in the real store implementation, and prints it. It never runs a mission.
+"""``auvwm replay DIR --at T --vehicle V``: a vehicle's world model at time T, from a log."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+COMMAND = "replay"
+HELP = "Rebuild a vehicle's world model at a mission time from an `auvwm mission --log` log."
+
+
+def _time(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if math.isnan(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 seconds, got {text}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``auvwm replay``."""
+    parser.add_argument("log_dir", metavar="DIR", help="the mission log directory")
+    parser.add_argument("--vehicle", required=True, help="whose world model (e.g. iauv1)")
+    parser.add_argument("--at", type=_time, default=math.inf, metavar="T",
+                        help="mission time in seconds (default: the end of the log)")
+    parser.add_argument("--data-dir", default=None, metavar="DIR",
+                        help="rebuild into a durable store in this (new) directory instead of "
+                             "memory")
+    parser.add_argument("--json", action="store_true", help="print the state as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Rebuild and print; 2 on a bad log or vehicle."""
+    from channel_sim.mission_log import MissionLogError, replay_into, store_snapshot
+    from wm_server.store import open_store
+
+    store = open_store(Path(args.data_dir) if args.data_dir else None)
+    try:
+        loaded = replay_into(store, args.log_dir, args.vehicle, args.at)
+        snapshot = store_snapshot(store)
+    except MissionLogError as exc:
+        print(f"auvwm replay: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        store.close()
+    at = None if math.isinf(args.at) else args.at
+    if args.json:
+        print(json.dumps({"vehicle": args.vehicle, "at_s": at, "values": loaded,
+                          "entities": snapshot}, sort_keys=True))
+        return 0
+    _print(snapshot, args.vehicle, at, loaded)
+    return 0
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, dict) and "ref" in value:
+        return str(value["ref"])
+    if isinstance(value, list):
+        return "(" + ", ".join(f"{v:.1f}" for v in value) + ")"
+    if isinstance(value, float):
+        return f"{value:.2f}"
+    return str(value)
+
+
+def _print(snapshot: dict[str, dict[str, dict[str, Any]]], vehicle: str, at: float | None,
+           loaded: int) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    when = "the end of the mission" if at is None else f"t = {at:g} s"
+    table = Table(title=f"World model of {vehicle} at {when} ({loaded} values)")
+    table.add_column("entity")
+    table.add_column("class")
+    table.add_column("latest values")
+    for entity, props in snapshot.items():
+        cls = str(props.get("type", {}).get("value", "?"))
+        shown = "; ".join(f"{p}={_show(v['value'])} @{v['timestamp_s']:.0f}s"
+                          for p, v in props.items() if p != "type")
+        table.add_row(entity, cls, shown)
+    Console().print(table)

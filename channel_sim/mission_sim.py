@@ -1,0 +1,228 @@
+# Rule: the simulated driver of a whole mission. It only wires real parts together on
+# SimTeam's virtual clock (vehicles, the leader's allocator, the observer) and reads the
+# result off them; one seed decides everything, so a seed replays the same mission.
+"""``run_mission(config) -> MissionResult``: one archaeology mission in the simulator."""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+from channel_sim.channel_model import BurstLoss, ChannelParams
+from channel_sim.observer import MissionObserver, Receipt
+from channel_sim.scenario import INSPECTION_ROLE, Scenario, ScenarioError, generate_targets
+from channel_sim.team_sim import SimTeam
+from channel_sim.vehicle_sim import VehicleSim, build_vehicle
+from planner.allocator import Allocator
+from planner.knowledge import check_method
+from planner.offline_optimum import offline_optimum
+from wm_client.api import WorldModel
+from wm_client.local import LocalClient
+from wm_client.model import EntityRef, PropertyValue
+
+_CHUNK_S = 30.0
+
+
+@dataclass(frozen=True, slots=True)
+class MissionConfig:
+    """One mission: a scenario plus the experiment's knobs (None keeps the scenario's)."""
+
+    scenario: Scenario
+    seed: int = 1
+    method: str | None = None
+    targets: int | None = None
+    per: float | None = None
+    inspection_vehicles: int | None = None
+
+    def resolved(self) -> Scenario:
+        """The scenario with this config's overrides applied and checked."""
+        changes: dict[str, Any] = {}
+        if self.method is not None:
+            changes["method"] = self.method
+        if self.targets is not None:
+            changes["targets"] = self.targets
+        if self.inspection_vehicles is not None:
+            changes["inspection_vehicles"] = self.inspection_vehicles
+        if self.per is not None:
+            changes["link"] = {**self.scenario.link, "packet_error_rate": self.per}
+        return self.scenario.with_overrides(**changes) if changes else self.scenario
+
+
+@dataclass(frozen=True, slots=True)
+class MissionResult:
+    """What the observer measured; ``summary`` is the deterministic JSON form."""
+
+    summary: dict[str, Any]
+    receipts: tuple[Receipt, ...] = field(repr=False, default=())
+    tracks: Mapping[str, tuple[tuple[float, float, float], ...]] = field(
+        repr=False, default_factory=dict)
+    targets: tuple[tuple[str, float, float, str], ...] = field(repr=False, default=())
+    assignees: Mapping[str, str] = field(repr=False, default_factory=dict)
+    scenario: Scenario | None = field(repr=False, default=None)
+
+    @property
+    def completed(self) -> bool:
+        """True if the paper's completion condition held before the time limit."""
+        return bool(self.summary["completed"])
+
+
+def channel_params(link: Mapping[str, Any]) -> ChannelParams:
+    """ChannelParams from a scenario's ``[link]`` table (``burst`` as a sub-table)."""
+    values = dict(link)
+    burst = values.pop("burst", None)
+    try:
+        if isinstance(burst, Mapping):
+            values["burst"] = BurstLoss(**burst)
+        return ChannelParams(**values)
+    except TypeError as exc:
+        raise ScenarioError(f"[link]: {exc}") from None
+    except ValueError as exc:
+        raise ScenarioError(f"[link]: {exc}") from None
+
+
+class MissionRun:
+    """One mission wired on a SimTeam: ``run()`` it, then read ``result()`` (and, in
+    tests, ``team`` and ``vehicles`` directly)."""
+
+    def __init__(self, scenario: Scenario, seed: int) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self.truth = generate_targets(scenario, seed)
+        self.specs = scenario.vehicles()
+        ids = [s.vehicle for s in self.specs]
+        self.team = SimTeam(ids, params=channel_params(scenario.link), seed=seed)
+        self.observer = MissionObserver(ids, [t.entity for t in self.truth])
+        for vehicle in ids:
+            self.team.service(vehicle).subscribe(self._observer_for(vehicle))
+        self.vehicles: dict[str, VehicleSim] = {
+            spec.vehicle: build_vehicle(scenario, spec, self.truth, method=scenario.method,
+                                        seed=seed)
+            for spec in self.specs
+        }
+        self.allocator = Allocator(scenario.leader, check_method(scenario.method),
+                                   random.Random(f"allocator:{seed}"),
+                                   replan_period_s=scenario.replan_period_s)
+        self.leader_wm = LocalClient(self.team.service(scenario.leader))
+        self.end_s: float | None = None
+
+    def _observer_for(self, vehicle: str) -> Callable[[PropertyValue], None]:
+        team = self.team
+        observe = self.observer.observe
+
+        def on_stored(pv: PropertyValue) -> None:
+            observe(vehicle, team.now_s, (pv,))
+
+        return on_stored
+
+    def _schedule(self, t_s: float, step: Callable[[float, WorldModel], float],
+                  wm: WorldModel) -> None:
+        def tick() -> None:
+            if self.observer.complete:
+                return
+            now_s = self.team.now_s
+            next_s = step(now_s, wm)
+            if next_s < float("inf"):
+                self.team.call_at(max(next_s, now_s), tick)
+
+        self.team.call_at(t_s, tick)
+
+    def run(self) -> float:
+        """Run until complete or the time limit; return the end time (also ``end_s``)."""
+        for spec in self.specs:
+            self._schedule(0.0, self.vehicles[spec.vehicle].step,
+                           self.team.client(spec.vehicle))
+        self._schedule(0.0, self.allocator.step, self.leader_wm)
+        limit_s = self.scenario.time_limit_s
+        # The simulator is single-threaded by design; OpenMP thread pools (k-means) only
+        # add start-up cost per call and fight the experiment's worker processes.
+        with threadpool_limits(limits=1):
+            while not self.observer.complete and self.team.now_s < limit_s:
+                self.team.run_until(min(limit_s, self.team.now_s + _CHUNK_S))
+        end_s = self.observer.completed_at_s
+        end_s = limit_s if end_s is None else end_s
+        for vehicle in self.vehicles.values():
+            vehicle.kinematics.advance(max(end_s, vehicle.kinematics.time_s))
+        self.end_s = end_s
+        return end_s
+
+    def result(self) -> MissionResult:
+        """The measurements of a finished run."""
+        if self.end_s is None:
+            raise RuntimeError("run() the mission before asking for its result")
+        return _measure(self, self.end_s)
+
+    def assignees(self) -> dict[str, str]:
+        """Target -> vehicle id of its task's latest assignee, in the leader's store."""
+        out: dict[str, str] = {}
+        store = self.team.store(self.scenario.leader)
+        for target in self.truth:
+            pv = store.latest("task/" + target.entity.split("/", 1)[1], "assignee")
+            if pv is not None and isinstance(pv.value, EntityRef):
+                out[target.entity] = pv.value.id.split("/", 1)[1]
+        return out
+
+
+def _r(x: float) -> float:
+    return round(x, 3)
+
+
+def run_mission(config: MissionConfig) -> MissionResult:
+    """Run one mission in the simulated driver and measure it."""
+    mission = MissionRun(config.resolved(), config.seed)
+    mission.run()
+    return mission.result()
+
+
+def _measure(mission: MissionRun, end_s: float) -> MissionResult:
+    scenario = mission.scenario
+    observer = mission.observer
+    inspection = [s.vehicle for s in mission.specs if s.role == INSPECTION_ROLE]
+    per_vehicle = {v: _r(sim.distance_m) for v, sim in mission.vehicles.items()}
+    total_m = sum(mission.vehicles[v].distance_m for v in inspection)
+    starts = [s.start_m for s in mission.specs if s.role == INSPECTION_ROLE]
+    optimum_m = offline_optimum(starts, [t.position_m for t in mission.truth]).total_m
+    link = mission.team.stats()
+    channel = link["channel"]["total"]
+    lost = sum(int(n) for n in channel["dropped"].values())
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "method": scenario.method,
+        "targets": scenario.targets,
+        "inspection_vehicles": scenario.inspection_vehicles,
+        "per": float(scenario.link.get("packet_error_rate", 0.0)),
+        "seed": mission.seed,
+        "completed": observer.complete,
+        "completion_time_s": None if observer.completed_at_s is None
+        else _r(observer.completed_at_s),
+        "end_time_s": _r(end_s),
+        "time_limit_s": scenario.time_limit_s,
+        "total_distance_m": _r(total_m),
+        "search_distance_m": _r(mission.vehicles[scenario.leader].distance_m),
+        "distance_per_vehicle_m": per_vehicle,
+        "optimum_distance_m": _r(optimum_m),
+        "optimum_ratio": round(total_m / optimum_m, 4) if optimum_m > 0 else None,
+        "packets_sent": int(channel["sent"]),
+        "packets_delivered": int(channel["delivered"]),
+        "packets_lost": lost,
+        "bytes_sent": int(channel["sent_bytes"]),
+        "bytes_delivered": int(channel["delivered_bytes"]),
+        "link_by_vehicle": link["vehicles"],
+        "inspected_by_vehicle": {
+            v: list(getattr(sim, "inspected", [])) for v, sim in mission.vehicles.items()
+            if v in inspection},
+        **observer.as_json(),
+    }
+    return MissionResult(
+        summary=summary,
+        receipts=tuple(observer.receipts),
+        tracks={v: (*tuple(sim.kinematics.track), (end_s, sim.position_m[0], sim.position_m[1]))
+            for v, sim in mission.vehicles.items()},
+        targets=tuple((t.entity, t.position_m[0], t.position_m[1], t.true_class)
+                      for t in mission.truth),
+        assignees=mission.assignees(),
+        scenario=scenario,
+    )

@@ -1,0 +1,88 @@
+"""`auvwm mission`, `auvwm replay` and `auvwm experiment paper` from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from auvwm.cli import main
+
+REQUIRED = {"method", "targets", "per", "seed", "completed", "completion_time_s",
+            "total_distance_m", "distance_per_vehicle_m", "packets_sent", "packets_delivered",
+            "optimum_ratio", "optimum_distance_m", "search_distance_m"}
+
+
+def test_mission_json_has_the_required_keys_and_writes_plot_and_log(tmp_path: Path, capsys):
+    plot = tmp_path / "m.png"
+    log = tmp_path / "log"
+    code = main(["mission", "--targets", "3", "--per", "0.2", "--seed", "4", "--method",
+                 "greedy", "--json", "--plot", str(plot), "--log", str(log)])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert set(out) >= REQUIRED
+    assert (out["method"], out["targets"], out["per"], out["seed"]) == ("greedy", 3, 0.2, 4)
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    assert (log / "values.jsonl").stat().st_size > 0
+    # replay at the end: every classification, as in the final world model
+    assert main(["replay", str(log), "--vehicle", "iauv2", "--json"]) == 0
+    state = json.loads(capsys.readouterr().out)
+    classified = {e for e, props in state["entities"].items() if "classification" in props}
+    assert classified == {"target/1", "target/2", "target/3"}
+    # replay before anything was detected: only vehicles
+    assert main(["replay", str(log), "--vehicle", "iauv2", "--at", "30", "--json"]) == 0
+    early = json.loads(capsys.readouterr().out)
+    assert all(e.startswith("vehicle/") for e in early["entities"])
+    assert main(["replay", str(log), "--vehicle", "iauv2", "--at", "400"]) == 0
+    assert "World model of iauv2" in capsys.readouterr().out
+
+
+def test_default_summary_is_readable(capsys):
+    assert main(["mission", "--targets", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "completed in" in out and "Vehicles" in out and "iauv1" in out
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["mission", "--per", "1.5"], "--per: must be in [0, 1)"),
+    (["mission", "--per", "lots"], "--per: expected a number"),
+    (["mission", "--targets", "0"], "--targets: must be at least 1"),
+    (["mission", "--inspection-vehicles", "x"], "--inspection-vehicles: expected a whole"),
+    (["mission", "--method", "random"], "--method: invalid choice"),
+    (["mission", "--seed", "-1"], "--seed: must be >= 0"),
+    (["replay", "somewhere", "--vehicle", "iauv1", "--at", "-3"], "--at: must be >= 0"),
+    (["experiment", "paper", "--pers", "0,2"], "bad rate list"),
+    (["experiment", "paper", "--methods", "fast"], "unknown method 'fast'"),
+])
+def test_bad_flags_give_clear_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bad_files_give_clear_errors(tmp_path: Path, capsys):
+    bad = tmp_path / "s.toml"
+    bad.write_text("name = 1\n")
+    assert main(["mission", "--scenario", str(bad)]) == 2
+    assert "missing the [area] table" in capsys.readouterr().err
+    assert main(["mission", "--plot", str(tmp_path / "x.jpg")]) == 2
+    assert "--plot must name a .png" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path / "nolog"), "--vehicle", "iauv1"]) == 2
+    assert "no mission log" in capsys.readouterr().err
+
+
+def test_experiment_paper_on_a_tiny_plan_writes_csv_figures_and_report(tmp_path: Path, capsys):
+    out = tmp_path / "results"
+    code = main(["experiment", "paper", "--out", str(out), "--sets1", "1", "--targets1", "2",
+                 "--pers", "0,0.8", "--sets2", "1", "--targets2", "3", "--workers", "2",
+                 "--methods", "efficient,greedy", "--no-progress"])
+    assert code == 0
+    lines = (out / "missions.csv").read_text().splitlines()
+    assert len(lines) == 1 + 2 * 2 + 2
+    for name in ("fig4_time_vs_per.png", "fig5_distance_vs_per.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"
+    report = (out / "report.md").read_text()
+    assert "Table I" in report and "Table II" in report and "The paper's claims" in report
+    assert "6 missions" in capsys.readouterr().out
