@@ -1,20 +1,29 @@
 # Rule: pure efficient allocation (paper V.A): k-means++ clusters of the remaining targets,
 # one per available vehicle, then the minimum-cost assignment of clusters to vehicles on
 # vehicle-to-centre distance. No I/O; the random generator is handed in.
-"""k-means++ clustering of targets and minimum-cost assignment of clusters to vehicles."""
+"""k-means++ clustering of targets and minimum-cost assignment of clusters to vehicles.
+
+The clustering is k-means++ seeding (Arthur and Vassilvitskii, the paper's [18]) then
+Lloyd iterations, ``n_init`` restarts, lowest inertia kept: the algorithm of
+``sklearn.cluster.KMeans(init="k-means++")``, written in numpy because scikit-learn
+spends about 10 ms of fixed overhead per restart on a few dozen points, and the leader
+re-clusters every period of every simulated mission. The tests check it against
+scikit-learn's inertia.
+"""
 
 from __future__ import annotations
 
 import random
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
-from sklearn.cluster import KMeans
 
 from planner.tsp import FloatArray, Point, distance_matrix
+
+IntArray = npt.NDArray[np.int64]
 
 DEFAULT_N_INIT = 10
 
@@ -32,7 +41,7 @@ def cluster_points(points: Sequence[Sequence[float]], k: int, rng: random.Random
     """k-means++ clustering of ``points`` into at most ``k`` clusters.
 
     Fewer clusters are made when there are fewer distinct points than ``k``; every
-    cluster returned is non-empty. ``rng`` seeds scikit-learn's k-means.
+    cluster returned is non-empty. ``rng`` seeds the k-means++ draws.
     """
     if k < 1:
         raise ValueError(f"k must be >= 1, got {k}")
@@ -41,14 +50,18 @@ def cluster_points(points: Sequence[Sequence[float]], k: int, rng: random.Random
     arr = np.asarray(points, dtype=np.float64)
     distinct = len({tuple(p) for p in arr.tolist()})
     k_eff = min(k, distinct)
-    seed = rng.randrange(2**31 - 1)
+    gen = np.random.default_rng(rng.randrange(2**63))
     if k_eff == 1:
         centre = tuple(float(x) for x in arr.mean(axis=0))
         return Clustering(tuple(0 for _ in points), (centre,))
-    model = KMeans(n_clusters=k_eff, init="k-means++", n_init=n_init, random_state=seed)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        raw_labels = model.fit_predict(arr)
+    best_labels: IntArray | None = None
+    best_inertia = np.inf
+    for _ in range(max(1, n_init)):
+        labels_i, inertia = _lloyd(arr, kmeans_plus_plus(arr, k_eff, gen))
+        if inertia < best_inertia - 1e-12:
+            best_labels, best_inertia = labels_i, inertia
+    assert best_labels is not None
+    raw_labels = best_labels.tolist()
     # Renumber so that every label in 0..k'-1 is used (k-means can empty a cluster).
     used = sorted({int(x) for x in raw_labels})
     remap = {old: new for new, old in enumerate(used)}
@@ -98,6 +111,44 @@ def efficient_allocation(vehicles: Mapping[str, Sequence[float]],
     vehicle_of = assign_clusters([tuple(vehicles[v]) for v in vehicle_ids], clustering.centres)
     return {t: vehicle_ids[vehicle_of[lab]]
             for t, lab in zip(target_ids, clustering.labels, strict=True)}
+
+
+def kmeans_plus_plus(arr: FloatArray, k: int, gen: np.random.Generator) -> FloatArray:
+    """k-means++ seeding: each next centre drawn with probability proportional to D(x)^2."""
+    n = arr.shape[0]
+    centres = [arr[int(gen.integers(n))]]
+    closest = ((arr - centres[0]) ** 2).sum(axis=1)
+    for _ in range(1, k):
+        total = float(closest.sum())
+        if total <= 0.0:
+            idx = int(gen.integers(n))
+        else:
+            idx = int(np.searchsorted(np.cumsum(closest), gen.random() * total, side="right"))
+            idx = min(idx, n - 1)
+        centres.append(arr[idx])
+        closest = np.minimum(closest, ((arr - arr[idx]) ** 2).sum(axis=1))
+    out: FloatArray = np.array(centres, dtype=np.float64)
+    return out
+
+
+def _lloyd(arr: FloatArray, centres: FloatArray, max_iter: int = 300
+           ) -> tuple[IntArray, float]:
+    """Lloyd iterations from ``centres``; an emptied cluster keeps its old centre."""
+    labels: IntArray = np.zeros(arr.shape[0], dtype=np.int64)
+    for _ in range(max_iter):
+        d2 = ((arr[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+        labels = np.argmin(d2, axis=1)
+        moved = centres.copy()
+        for c in range(centres.shape[0]):
+            members = arr[labels == c]
+            if len(members):
+                moved[c] = members.mean(axis=0)
+        if np.allclose(moved, centres, rtol=0.0, atol=1e-9):
+            break
+        centres = moved
+    d2 = ((arr[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    labels = np.argmin(d2, axis=1)
+    return labels, float(d2[np.arange(arr.shape[0]), labels].sum())
 
 
 def _cross_distances(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> FloatArray:

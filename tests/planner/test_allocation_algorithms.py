@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import random
+from collections.abc import Sequence
 
 import pytest
 
@@ -101,3 +102,29 @@ def test_lkh_matches_exact_on_ten_targets() -> None:
         exact = offline_optimum(starts, targets)
         lkh = offline_optimum(starts, targets, exact_max_targets=0)
         assert lkh.total_m == pytest.approx(exact.total_m, rel=1e-4)
+
+
+def _inertia(pts: Sequence[tuple[float, ...]], labels: Sequence[int]) -> float:
+    total = 0.0
+    for lab in set(labels):
+        members = [p for p, lb in zip(pts, labels, strict=True) if lb == lab]
+        centre = [sum(c) / len(members) for c in zip(*members, strict=True)]
+        total += sum(sum((a - b) ** 2 for a, b in zip(p, centre, strict=True)) for p in members)
+    return total
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_kmeans_matches_scikit_learn_inertia(k: int) -> None:
+    from sklearn.cluster import KMeans
+
+    """Both are Lloyd local optima from k-means++ seeds: equal on average, neither always."""
+    rng = random.Random(50 + k)
+    ratios = []
+    for instance in range(10):
+        pts = [(rng.uniform(0, 80), rng.uniform(0, 80), 10.0) for _ in range(20)]
+        ours = _inertia(pts, cluster_points(pts, k, random.Random(instance)).labels)
+        model = KMeans(n_clusters=k, init="k-means++", n_init=10, random_state=instance)
+        theirs = _inertia(pts, [int(x) for x in model.fit_predict(pts)])
+        ratios.append(ours / theirs)
+    assert max(ratios) < 1.05
+    assert sum(ratios) / len(ratios) < 1.01
