@@ -182,12 +182,13 @@ class ZenohClient:
         except TransportError as exc:
             raise ServerUnreachable(f"query to {self.endpoint} failed: {exc}") from None
         if not result.replies:
-            if result.errors:
-                raise RequestRejected(result.errors[0].decode("utf-8", "replace"), "internal")
+            # Zenoh itself answers a query that timed out with an error reply.
             if result.elapsed_s >= 0.9 * self.timeout_s:
                 raise RequestTimeout(
                     f"the {op} request to {self._vehicle} got no answer in {self.timeout_s} s"
                 )
+            if result.errors:
+                raise RequestRejected(result.errors[0].decode("utf-8", "replace"), "internal")
             raise ServerUnreachable(
                 f"no world-model server of vehicle {self._vehicle!r} answered "
                 f"{self._base}/{op} at {self.endpoint}"
