@@ -45,6 +45,7 @@ def mission(team: LossyTeam, rng: random.Random, *, targets: int = 6, rounds: in
                        (round(rng.uniform(0, 100), 2), round(rng.uniform(0, 100), 2), 20.0))
             team.write("sauv1", f"task/{i}", "type", "InspectionTask")
             team.write("sauv1", f"task/{i}", "target", EntityRef(f"target/{i}"))
+            team.write("sauv1", f"task/{i}", "taskState", "assigned")
         for i in range(1, (r + 1) * targets // rounds + 1):
             team.write("sauv1", f"task/{i}", "assignee",
                        EntityRef(f"vehicle/iauv{1 + (i + r) % 2}"))
@@ -53,6 +54,7 @@ def mission(team: LossyTeam, rng: random.Random, *, targets: int = 6, rounds: in
             v = f"iauv{1 + i % 2}"
             team.write(v, f"target/{i}", "classification", "artefact")
             team.write(v, f"target/{i}", "classifiedBy", EntityRef(f"vehicle/{v}"))
+            team.write(v, f"task/{i}", "taskState", "done")  # supersedes sauv1's value
         team.run_for(rng.uniform(5.0, 25.0))
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import random
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from wm_client.interest import Interest, matches_any
@@ -16,7 +15,6 @@ from wm_client.model import PropertyValue
 from wm_client.vocabulary import CLASS_NAMES, PROPERTIES_BY_NAME
 from wm_server.sync.auth import check_team_key
 from wm_server.sync.codec import (
-    ACK_WINDOW,
     MAX_INTERESTS,
     AckEntry,
     Packet,
@@ -27,17 +25,10 @@ from wm_server.sync.codec import (
 )
 from wm_server.sync.peers import FactId, PeerState
 from wm_server.sync.send_index import IndexChange, SendIndex
+from wm_server.sync.sent_log import SentLog
 from wm_server.sync.wire import WireError
 
-_MAX_SENT_RECORDS = 256
 _MAX_ADD_FAILURES = 16
-
-
-@dataclass(slots=True)
-class _SentRecord:
-    sent_s: float
-    facts: tuple[FactId, ...]
-    waiting: set[str]  # peers whose fate report for this packet we still need
 
 
 class SyncCore:
@@ -86,7 +77,7 @@ class SyncCore:
         self._peers: dict[str, PeerState] = {
             name: PeerState(name) for name in self._roster if name != vehicle
         }
-        self._sent: dict[int, _SentRecord] = {}
+        self._sent = SentLog()
         self._next_seq: int | None = None
         self._last_sent_s: float | None = None
         self._now_s: float | None = None
@@ -146,7 +137,7 @@ class SyncCore:
     def packet_to_send(self, now_s: float, max_bytes: int) -> bytes | None:
         """The packet to transmit in this vehicle's slot now (at most max_bytes), if any."""
         self._tick(now_s)
-        self._expire(now_s)
+        self._counts["packets_timed_out"] += self._sent.expire(now_s, self.rto_s, self._peers)
         owe_ack = any(p.owes_ack for p in self._peers.values())
         owe_interests = self._owes_interests()
         heard_unconfirmed = any(
@@ -245,7 +236,7 @@ class SyncCore:
         mine = [a for a in packet.acks if a.peer == self._vehicle]
         peer.confirms_my_interests = bool(mine) and mine[0].interest_hash == self._interest_hash
         if mine:
-            self._on_ack(peer, mine[0])
+            self._counts["packets_lost_reported"] += self._sent.on_ack(peer, mine[0])
         return self._take_values(packet, peer)
 
     def _take_values(self, packet: Packet, peer: PeerState) -> list[PropertyValue]:
@@ -269,47 +260,6 @@ class SyncCore:
         self._counts["values_received"] += len(fresh)
         self._apply(change)
         return fresh
-
-    def _on_ack(self, peer: PeerState, ack: AckEntry) -> None:
-        for seq in sorted(self._sent):
-            if seq > ack.highest_seq:
-                break
-            record = self._sent[seq]
-            if peer.name not in record.waiting:
-                continue
-            back = ack.highest_seq - 1 - seq
-            heard = seq == ack.highest_seq or (
-                back < ACK_WINDOW and not (ack.missing_mask >> back) & 1
-            )
-            for fact in record.facts:
-                if heard:
-                    if fact in peer.want:
-                        peer.mark_held(fact)
-                else:
-                    peer.mark_lost(fact, seq)
-            if not heard:
-                self._counts["packets_lost_reported"] += 1
-            self._resolve(seq, peer.name)
-
-    def _resolve(self, seq: int, peer: str) -> None:
-        record = self._sent[seq]
-        record.waiting.discard(peer)
-        if not record.waiting:
-            del self._sent[seq]
-
-    def _expire(self, now_s: float) -> None:
-        overflow = len(self._sent) - _MAX_SENT_RECORDS
-        for seq in sorted(self._sent):
-            record = self._sent[seq]
-            if now_s - record.sent_s < self.rto_s and overflow <= 0:
-                break
-            overflow -= 1
-            for name in list(record.waiting):
-                peer = self._peers[name]
-                for fact in record.facts:
-                    peer.mark_lost(fact, seq)
-                self._counts["packets_timed_out"] += 1
-            del self._sent[seq]
 
     # --- knowledge of values and classes ----------------------------------------
 
@@ -434,15 +384,8 @@ class SyncCore:
         seq = self._next_seq
         self._next_seq += 1
         self._last_sent_s = now_s
-        facts = tuple(v.fact_id for v in builder.values)
-        for peer in self._peers.values():
-            if builder.ack_count:
+        if builder.ack_count:
+            for peer in self._peers.values():
                 peer.owes_ack = False
-        waiting: set[str] = set()
-        for peer in self._peers.values():
-            for fact in facts:
-                if fact in peer.want:
-                    peer.inflight[fact] = seq
-                    waiting.add(peer.name)
-        if waiting:
-            self._sent[seq] = _SentRecord(now_s, facts, waiting)
+        facts = tuple(v.fact_id for v in builder.values)
+        self._sent.record(seq, now_s, facts, self._peers.values())

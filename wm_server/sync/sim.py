@@ -209,17 +209,19 @@ class LossyTeam:
     def problems(self) -> list[str]:
         """What keeps the team from having converged (empty when it has).
 
-        For every vehicle: every RELIABLE value it asked for is stored; for every LATEST
-        attribute it asked for, its newest value is the writer's newest (same source and
-        seq); stored values equal the writer's within the wire resolution; and it stores
-        no value from a peer that it did not ask for.
+        For every vehicle: every RELIABLE value it asked for is stored; for every attribute
+        it asked for, its newest value is the team's newest (same source and seq, its own
+        writes included); stored values equal the writer's within the wire resolution; and
+        it stores no value from a peer that it did not ask for.
         """
         out: list[str] = []
         for vehicle, replica in self.replicas.items():
             expected = self.expected(vehicle)
             wanted = {v.fact_id for v in expected}
             newest: dict[AttributeKey, PropertyValue] = {}
-            for value in expected:
+            keys = {v.key for v in expected}
+            own = [v for v in replica.store.values() if v.source == vehicle and v.key in keys]
+            for value in [*expected, *own]:
                 current = newest.get(value.key)
                 if current is None or order_key(value) > order_key(current):
                     newest[value.key] = value

@@ -1,0 +1,85 @@
+# Rule: which of our packets carried which facts, until every peer that wanted them has
+# reported the packet heard or missing (or the report is overdue). Acknowledging packet
+# numbers, not fact ids, keeps acks tiny and makes interest-filtered gaps irrelevant.
+"""The log of sent packets and what peers' acknowledgements mean for each of them."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from wm_server.sync.codec import ACK_WINDOW, AckEntry
+from wm_server.sync.peers import FactId, PeerState
+
+
+@dataclass(slots=True)
+class SentRecord:
+    """One sent packet: when, which facts, and which peers have yet to report on it."""
+
+    sent_s: float
+    facts: tuple[FactId, ...]
+    waiting: set[str]
+
+
+class SentLog:
+    """Sent packets awaiting peers' reports, keyed by packet seq."""
+
+    def __init__(self, max_records: int = 256) -> None:
+        self.max_records = max_records
+        self.records: dict[int, SentRecord] = {}
+
+    def record(self, seq: int, now_s: float, facts: tuple[FactId, ...],
+               peers: Iterable[PeerState]) -> None:
+        """Packet ``seq`` carried ``facts``: they are now in flight to every peer wanting them."""
+        waiting: set[str] = set()
+        for peer in peers:
+            for fact in facts:
+                if fact in peer.want:
+                    peer.inflight[fact] = seq
+                    waiting.add(peer.name)
+        if waiting:
+            self.records[seq] = SentRecord(now_s, facts, waiting)
+
+    def on_ack(self, peer: PeerState, ack: AckEntry) -> int:
+        """Apply ``peer``'s report on our packets; return how many it reported missing."""
+        missing = 0
+        for seq in sorted(self.records):
+            if seq > ack.highest_seq:
+                break
+            record = self.records[seq]
+            if peer.name not in record.waiting:
+                continue
+            back = ack.highest_seq - 1 - seq
+            heard = seq == ack.highest_seq or (
+                back < ACK_WINDOW and not (ack.missing_mask >> back) & 1
+            )
+            for fact in record.facts:
+                if not heard:
+                    peer.mark_lost(fact, seq)
+                elif fact in peer.want:
+                    peer.mark_held(fact)
+            missing += not heard
+            self._resolve(seq, peer.name)
+        return missing
+
+    def _resolve(self, seq: int, peer: str) -> None:
+        record = self.records[seq]
+        record.waiting.discard(peer)
+        if not record.waiting:
+            del self.records[seq]
+
+    def expire(self, now_s: float, rto_s: float, peers: Mapping[str, PeerState]) -> int:
+        """Count packets unreported after ``rto_s`` (or beyond max_records) as lost."""
+        timed_out = 0
+        overflow = len(self.records) - self.max_records
+        for seq in sorted(self.records):
+            record = self.records[seq]
+            if now_s - record.sent_s < rto_s and overflow <= 0:
+                break
+            overflow -= 1
+            for name in record.waiting:
+                for fact in record.facts:
+                    peers[name].mark_lost(fact, seq)
+                timed_out += 1
+            del self.records[seq]
+        return timed_out
