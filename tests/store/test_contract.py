@@ -72,7 +72,8 @@ def test_history_ranges_are_closed_and_sorted(store: WorldStore) -> None:
 
 ROUND_TRIP_VALUES = [
     True, False, 0, -7, 2**70, 1.5, -0.0, 0.1, 1e300, 5e-324, 123456789.12345679,
-    "", "plain", "unicode ünïcødé ✓ \"quoted\" \\ back\nnewline", "x" * 4096,
+    "", "plain", "unicode ünïcødé ✓ \"quoted\" 'single' \\ back\nnewline\r\t",
+    "\x00\x07\x1f controls } { . ; # <iri> \\u0022 \U0001F41F", '"""', "\\", "x" * 4096,
     EntityRef("vehicle/iauv1"), EntityRef("target/a.b-c_d"),
     (), (1.0,), (1.0, -2.5, 3e-7), (0.1, 0.2, 0.30000000000000004, 1e20),
 ]

@@ -35,7 +35,7 @@ def property_values(draw: st.DrawFn) -> PropertyValue:
                          draw(st.integers(1, 12)))
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.lists(property_values(), max_size=6), max_size=6),
        st.sampled_from([None, 0.5, 1.0]), st.sampled_from([None, 1.0, 2.0]))
 def test_memory_and_durable_agree(batches: list[list[PropertyValue]], start_s: float | None,

@@ -1,7 +1,7 @@
-# Rule: the durable WorldStore. Every add() is one pyoxigraph transaction (all quads of
-# the batch, its latest links and max-seq records), so a crash never leaves a partial
-# PropertyValue and loses no acked write. Superseded links are removed after the commit;
-# a crash between the two leaves extra links, which open() resolves (the newest wins).
+# Rule: the durable WorldStore. Every add() is one pyoxigraph transaction (one SPARQL
+# update that inserts the batch's quads, its new latest links and max-seq records and
+# deletes the superseded ones), so a crash never leaves a partial PropertyValue and loses
+# no acked write. open() still resolves duplicate links, should any exist (newest wins).
 """DurableStore: PropertyValues in a pyoxigraph (RocksDB) store in a directory."""
 
 from __future__ import annotations
@@ -123,9 +123,8 @@ class DurableStore:
                 quads.append(rdf.max_seq_quad(source, seq))
                 if source in self._max_seq:
                     superseded.append(rdf.max_seq_quad(source, self._max_seq[source]))
-            store.extend(quads)  # the one transaction: after it the batch is durable
-            for quad in superseded:
-                store.remove(quad)
+            # The one transaction: after it returns the whole batch is stored.
+            store.update(rdf.data_update(superseded, quads))
             for pv in newest.values():
                 self._set_latest(pv)
             self._max_seq.update(seqs)

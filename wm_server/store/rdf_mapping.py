@@ -27,7 +27,9 @@ sequence number per source) lives in the named graph ``id:meta``.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Iterator
+from functools import lru_cache
 from urllib.parse import quote, unquote
 
 from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad
@@ -76,10 +78,17 @@ _ATTR_PREFIX = ENTITY_NS + "attr/"
 _VEHICLE_PREFIX = ENTITY_NS + "vehicle/"
 
 
+_PLAIN = re.compile(r"[A-Za-z0-9_.~-]*\Z")
+_PLAIN_PATH = re.compile(r"[A-Za-z0-9_.~/-]*\Z")
+
+
 def _q(text: str, safe: str = "") -> str:
+    if (_PLAIN_PATH if safe else _PLAIN).match(text):
+        return text
     return quote(text, safe=safe)
 
 
+@lru_cache(maxsize=65536)
 def entity_node(entity: str) -> NamedNode:
     """The IRI of an entity id such as ``"target/7"``."""
     return NamedNode(ENTITY_NS + _q(entity, "/"))
@@ -93,6 +102,7 @@ def entity_id(node: NamedNode) -> str:
     return unquote(iri[len(ENTITY_NS):])
 
 
+@lru_cache(maxsize=4096)
 def vehicle_node(source: str) -> NamedNode:
     """The IRI of a vehicle by its bare id (``"sauv1"`` -> ``id:vehicle/sauv1``)."""
     return NamedNode(_VEHICLE_PREFIX + _q(source))
@@ -103,6 +113,7 @@ def pv_node(source: str, seq: int) -> NamedNode:
     return NamedNode(f"{_PV_PREFIX}{_q(source)}/{int(seq)}")
 
 
+@lru_cache(maxsize=65536)
 def attribute_node(entity: str, prop: str) -> NamedNode:
     """The IRI of the Attribute (entity, prop)."""
     return NamedNode(f"{_ATTR_PREFIX}{_q(entity, '/')}/{_q(prop)}")
@@ -258,6 +269,32 @@ def pv_from_quads(quads: Iterable[Quad]) -> PropertyValue | None:
     entity, prop = attribute_key(attr)
     return PropertyValue(entity, prop, term_value(parts["value"]), float(t.value),
                          source_of(source), int(seq.value))
+
+
+def data_update(delete: Iterable[Quad], insert: Iterable[Quad]) -> str:
+    """One SPARQL update that deletes then inserts the given quads (one transaction).
+
+    Terms are written in their N-Triples form as pyoxigraph renders them, which SPARQL
+    reads back exactly; quads outside the default graph go in ``GRAPH`` blocks.
+    """
+    parts: list[str] = []
+    for keyword, quads in (("DELETE DATA", delete), ("INSERT DATA", insert)):
+        default: list[str] = []
+        named: dict[str, list[str]] = {}
+        for quad in quads:
+            line = f"{quad.subject} {quad.predicate} {quad.object} ."
+            graph = quad.graph_name
+            if isinstance(graph, DefaultGraph):
+                default.append(line)
+            else:
+                named.setdefault(str(graph), []).append(line)
+        if not default and not named:
+            continue
+        body = "\n".join(default)
+        for graph_name, lines in named.items():
+            body += f"\nGRAPH {graph_name} {{\n" + "\n".join(lines) + "\n}"
+        parts.append(f"{keyword} {{\n{body}\n}}")
+    return " ;\n".join(parts)
 
 
 def sort_key(pv: PropertyValue) -> tuple[float, str, int]:
