@@ -20,27 +20,28 @@ _KNOWN_KEYS = frozenset(
 
 
 def add_channel_arguments(parser: argparse.ArgumentParser, *, timing_only: bool = False) -> None:
-    """Add the channel flags; defaults are None so a config file or the model fills them.
+    """Add the channel flags; unset flags are absent, so a config file or the model fills them.
 
     ``timing_only`` adds just what the TDMA schedule needs (for ``auvwm server --link``).
     """
     group = parser.add_argument_group("channel")
     if not timing_only:
-        group.add_argument("--packet-error-rate", type=float, default=None,
+        group.add_argument("--packet-error-rate", type=float, default=argparse.SUPPRESS,
                            help="probability each receiver loses a packet, 0..1 (default 0)")
         group.add_argument("--no-half-duplex", dest="half_duplex", action="store_false",
-                           default=None, help="let a vehicle receive while it transmits")
-        group.add_argument("--burst", default=None, metavar="P_GB,P_BG[,BAD_LOSS]",
+                           default=argparse.SUPPRESS,
+                           help="let a vehicle receive while it transmits")
+        group.add_argument("--burst", default=argparse.SUPPRESS, metavar="P_GB,P_BG[,BAD_LOSS]",
                            help="Gilbert-Elliott burst loss: good->bad, bad->good, bad-state loss")
-    group.add_argument("--travel-time-s", type=float, default=None,
+    group.add_argument("--travel-time-s", type=float, default=argparse.SUPPRESS,
                        help="acoustic travel time in mission seconds (default 2.0)")
-    group.add_argument("--bit-rate-bps", type=float, default=None,
+    group.add_argument("--bit-rate-bps", type=float, default=argparse.SUPPRESS,
                        help="modem bit rate (default 5000)")
-    group.add_argument("--max-packet-bytes", type=int, default=None,
+    group.add_argument("--max-packet-bytes", type=int, default=argparse.SUPPRESS,
                        help="link MTU (default 512)")
-    group.add_argument("--slot-s", type=float, default=None,
+    group.add_argument("--slot-s", type=float, default=argparse.SUPPRESS,
                        help="TDMA slot length in mission seconds (default: derived)")
-    group.add_argument("--guard-s", type=float, default=None,
+    group.add_argument("--guard-s", type=float, default=argparse.SUPPRESS,
                        help=f"TDMA guard time added to derived slots (default {DEFAULT_GUARD_S})")
 
 

@@ -29,13 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``auvwm proxy``."""
     parser.add_argument("--island", action="append", default=[], metavar="VEHICLE=ENDPOINT",
                         help="a vehicle and its server's Zenoh endpoint (repeat per vehicle)")
-    parser.add_argument("--prefix", default=None, help="key prefix (default auvwm)")
+    parser.add_argument("--prefix", default=argparse.SUPPRESS, help="key prefix (default auvwm)")
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="TOML file: [channel] table, optional islands table, "
                              "time_scale, seed, prefix")
-    parser.add_argument("--time-scale", type=float, default=None,
+    parser.add_argument("--time-scale", type=float, default=argparse.SUPPRESS,
                         help="mission seconds per wall second (default 1)")
-    parser.add_argument("--seed", type=int, default=None, help="channel RNG seed (default 0)")
+    parser.add_argument("--seed", type=int, default=argparse.SUPPRESS,
+                        help="channel RNG seed (default 0)")
     parser.add_argument("--stats-interval-s", type=float, default=10.0,
                         help="wall seconds between stats log lines")
     parser.add_argument("--log-level", default="INFO")
@@ -67,10 +68,9 @@ def run(args: argparse.Namespace) -> int:
         settings = channel_settings(args, config)
         params = params_from_settings(settings)
         islands = parse_islands(args.island, config)
-        time_scale = args.time_scale if args.time_scale is not None else float(
-            config.get("time_scale", 1.0))
-        seed = args.seed if args.seed is not None else int(config.get("seed", 0))
-        prefix = args.prefix if args.prefix is not None else str(config.get("prefix", "auvwm"))
+        time_scale = float(getattr(args, "time_scale", config.get("time_scale", 1.0)))
+        seed = int(getattr(args, "seed", config.get("seed", 0)))
+        prefix = str(getattr(args, "prefix", config.get("prefix", "auvwm")))
         proxy = LinkProxy(islands, params=params, seed=seed, time_scale=time_scale,
                           prefix=prefix, stats_interval_s=args.stats_interval_s)
     except (ValueError, ChannelParamsError) as exc:
