@@ -16,6 +16,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from types import FrameType, ModuleType
 from typing import Protocol
 
@@ -203,7 +204,11 @@ def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = No
     signal.signal(signal.SIGINT, on_signal)
 
     started = time.perf_counter()
-    store = open_store(args.data_dir)
+    try:
+        store = open_store(Path(args.data_dir))
+    except Exception as exc:  # a locked, unreadable or corrupt store: say so and stop
+        LOG.error("cannot open the store in %s: %s: %s", args.data_dir, type(exc).__name__, exc)
+        return 1
     try:
         service = WorldModelService(vehicle, store, clock=clock,
                                     max_request_bytes=args.max_request_bytes)

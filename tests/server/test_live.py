@@ -190,3 +190,20 @@ def test_sigterm_exits_cleanly_and_restart_keeps_data(
         assert c.assert_values([NewValue("target/4", "name", "n", 2.0)])[0].seq == 3
     second.proc.send_signal(signal.SIGINT)
     assert second.proc.wait(10) == 0
+
+
+def test_second_server_on_same_port_or_store_fails_clearly(
+    server: LiveServer, tmp_path: Path
+) -> None:
+    from tests.conftest import _free_port
+
+    same_port = LiveServer("sauv2", tmp_path / "other", int(server.endpoint.rsplit(":", 1)[1]))
+    same_store = LiveServer("sauv1", server.data_dir, _free_port())
+    assert same_port.proc.wait(60) == 1
+    assert "cannot listen on" in same_port.log()
+    assert same_store.proc.wait(60) == 1
+    assert "cannot open the store" in same_store.log()
+    same_port.kill()
+    same_store.kill()
+    with ZenohClient(server.endpoint, "sauv1") as c:
+        assert c.stats()["vehicle"] == "sauv1"
