@@ -217,13 +217,34 @@ class DurableStore:
         return self._max_seq.get(source, 0)
 
     def iter_all(self) -> Iterator[PropertyValue]:
-        """Every stored PropertyValue, read from disk as the iterator advances."""
+        """Every stored PropertyValue, streamed from disk in one scan of the default graph.
+
+        The scan yields each subject's quads together (subject-ordered index); a group
+        that is not a complete PropertyValue is looked up directly, so the result does
+        not depend on that order.
+        """
         store = self._db
-        for quad in store.quads_for_pattern(None, rdf.RDF_TYPE, rdf.PROPERTY_VALUE, _DEFAULT):
-            if isinstance(quad.subject, NamedNode):
-                value = self._read_pv(quad.subject)
-                if value is not None:
-                    yield value
+        looked_up: set[NamedNode] = set()
+        group: list[Quad] = []
+        subject: object = None
+        for quad in store.quads_for_pattern(None, None, None, _DEFAULT):
+            if quad.subject != subject:
+                yield from self._decode_group(subject, group, looked_up)
+                subject = quad.subject
+                group = []
+            group.append(quad)
+        yield from self._decode_group(subject, group, looked_up)
+
+    def _decode_group(self, subject: object, group: list[Quad],
+                      looked_up: set[NamedNode]) -> Iterator[PropertyValue]:
+        if not isinstance(subject, NamedNode) or not subject.value.startswith(rdf.PV_PREFIX):
+            return
+        value = rdf.pv_from_quads(group)
+        if value is None and subject not in looked_up:
+            looked_up.add(subject)
+            value = self._read_pv(subject)
+        if value is not None:
+            yield value
 
     def count(self) -> int:
         """How many PropertyValues are stored (counted once, then kept up to date)."""

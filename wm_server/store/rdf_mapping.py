@@ -73,7 +73,7 @@ MODELLING_TERMS: dict[str, str] = {
     "maxSequence": "Bookkeeping: the highest sequence number stored from a vehicle.",
 }
 
-_PV_PREFIX = ENTITY_NS + "pv/"
+PV_PREFIX = ENTITY_NS + "pv/"
 _ATTR_PREFIX = ENTITY_NS + "attr/"
 _VEHICLE_PREFIX = ENTITY_NS + "vehicle/"
 
@@ -110,7 +110,7 @@ def vehicle_node(source: str) -> NamedNode:
 
 def pv_node(source: str, seq: int) -> NamedNode:
     """The IRI of PropertyValue (source, seq)."""
-    return NamedNode(f"{_PV_PREFIX}{_q(source)}/{int(seq)}")
+    return NamedNode(f"{PV_PREFIX}{_q(source)}/{int(seq)}")
 
 
 @lru_cache(maxsize=65536)
