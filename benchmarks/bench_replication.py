@@ -10,8 +10,9 @@ transmits only in its own slots (one per cycle), each packet carries ``C`` of th
 and after each packet the sender knows exactly which receiver got it (free, instant
 feedback), so the next packet carries the values missing at the most receivers. Each
 receiver loses each packet independently with the PER. Its time is from the write to
-the arrival of the completing packet (its slot start + travel + airtime of a full
-packet); it is estimated by Monte Carlo (2,000 draws per rate).
+the arrival of the completing packet (its slot start + travel + the airtime of a packet
+holding just the values it carries, ``max_packet_bytes * n / C``); it is estimated by
+Monte Carlo (2,000 draws per rate).
 
 Run: ``.venv/bin/python benchmarks/bench_replication.py [--seeds 20]``
 """
@@ -84,11 +85,11 @@ def measure(per: float, seed: int, horizon_s: float = 50_000.0) -> tuple[float, 
 def ideal_s(per: float, capacity: int, params: ChannelParams, cycle_s: float, wait_s: float,
             rng: random.Random, draws: int = 2000) -> float:
     """Mean completion time of the perfect-knowledge scheme (see module doc)."""
-    latency_s = params.latency_s(params.max_packet_bytes)
     total = 0.0
     for _ in range(draws):
         missing = [set(range(N_VALUES)) for _ in RECEIVERS]
         packets = 0
+        chosen: set[int] = set()
         while any(missing):
             packets += 1
             both = sorted(missing[0] & missing[1])
@@ -97,7 +98,9 @@ def ideal_s(per: float, capacity: int, params: ChannelParams, cycle_s: float, wa
             for m in missing:
                 if rng.random() >= per:
                     m -= chosen
-        total += wait_s + (packets - 1) * cycle_s + latency_s
+        # the completing packet is only as long as the values it carries
+        last_bytes = max(1, round(params.max_packet_bytes * len(chosen) / capacity))
+        total += wait_s + (packets - 1) * cycle_s + params.latency_s(last_bytes)
     return total / draws
 
 
