@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 from planner.clustering import efficient_allocation
 from planner.greedy import VehiclePlan, choose_vehicle
-from planner.improved import improved_allocation
+from planner.improved import DEFAULT_MAKESPAN_WEIGHT, improved_allocation
 from planner.knowledge import (
     Method,
     TargetView,
@@ -43,17 +43,25 @@ class Allocator:
     * ``improved``: like efficient, but the clusters seed a cross-vehicle local search
       (see ``planner.improved``) that accounts for each vehicle's position.
 
+    ``makespan_weight`` and ``service_m`` (an inspection's duration times the vehicles'
+    speed, in metres) tune the improved objective and are ignored by the other methods.
+
     The sub-team is every Vehicle whose ``capabilities`` include ``inspection`` and whose
     position the leader knows (possibly stale).
     """
 
     def __init__(self, leader_vehicle: str, method: Method, rng: random.Random, *,
-                 replan_period_s: float) -> None:
+                 replan_period_s: float, makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT,
+                 service_m: float = 0.0) -> None:
         self.leader = vehicle_entity(leader_vehicle)
         self.method: Method = check_method(method)
         if not math.isfinite(replan_period_s) or replan_period_s <= 0:
             raise ValueError(f"replan_period_s must be a positive number, got {replan_period_s}")
         self.replan_period_s = float(replan_period_s)
+        if makespan_weight < 0 or service_m < 0:
+            raise ValueError("makespan_weight and service_m must be >= 0")
+        self.makespan_weight = float(makespan_weight)
+        self.service_m = float(service_m)
         self._rng = rng
         self._next_replan_s = -math.inf
         self.tasks_created = 0
@@ -107,7 +115,9 @@ class Allocator:
             allocation = efficient_allocation(team, points, self._rng)
         else:
             commitments = {v: _assigned_to(v, targets, tasks) for v in team}
-            allocation = improved_allocation(team, points, self._rng, commitments=commitments)
+            allocation = improved_allocation(team, points, self._rng, commitments=commitments,
+                                             makespan_weight=self.makespan_weight,
+                                             service_m=self.service_m)
         self._write_assignments(now_s, wm, tasks, allocation)
 
     # ------------------------------------------------------------------ greedy

@@ -83,10 +83,7 @@ class InspectionExecutor:
             self._plan = (goal,)
         else:
             if set(self._plan) != set(mine):
-                ids = sorted(mine)
-                order = order_targets(here, [mine[t] for t in ids], self._rng,
-                                      iterations=self.sa_iterations)
-                self._plan = tuple(ids[i] for i in order)
+                self._plan = self._order(here, mine)
                 self.replans += 1
             goal = self._plan[0]
             self._current = goal
@@ -110,6 +107,13 @@ class InspectionExecutor:
         wm.assert_values(values)
         if self._current == target:
             self._current = None
+
+    def _order(self, here: tuple[float, ...], mine: dict[str, tuple[float, ...]]
+               ) -> tuple[str, ...]:
+        ids = sorted(mine)
+        order = order_targets(here, [mine[t] for t in ids], self._rng,
+                              iterations=self.sa_iterations)
+        return tuple(ids[i] for i in order)
 
     def _my_targets(self, wm: WorldModel) -> dict[str, tuple[float, ...]]:
         targets = read_targets(wm)

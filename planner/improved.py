@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from planner.clustering import efficient_allocation
 from planner.tsp import distance_m, nearest_neighbour_order
 
-DEFAULT_MAKESPAN_WEIGHT = 0.5
+DEFAULT_MAKESPAN_WEIGHT = 0.25
 """Metres of objective per metre of the longest route (0: minimum total only)."""
 _MIN_GAIN_M = 1e-6
 
@@ -58,9 +58,10 @@ class _Evaluator:
     """Route lengths per (vehicle, set of targets), memoised."""
 
     def __init__(self, starts: Mapping[str, Sequence[float]],
-                 points: Mapping[str, Sequence[float]]) -> None:
+                 points: Mapping[str, Sequence[float]], service_m: float = 0.0) -> None:
         self.starts = starts
         self.points = points
+        self.service_m = service_m
         self._cache: dict[tuple[str, frozenset[str]], tuple[float, tuple[str, ...]]] = {}
 
     def route(self, vehicle: str, targets: frozenset[str]) -> tuple[float, tuple[str, ...]]:
@@ -80,25 +81,32 @@ class _Evaluator:
 
     def objective(self, sets: Mapping[str, frozenset[str]], weight: float) -> float:
         lengths = [self.route(v, s)[0] for v, s in sets.items()]
-        return sum(lengths) + weight * max(lengths, default=0.0)
+        busy = [length + self.service_m * len(s)
+                for length, s in zip(lengths, sets.values(), strict=True)]
+        return sum(lengths) + weight * max(busy, default=0.0)
 
 
 def improved_plan(vehicles: Mapping[str, Sequence[float]], targets: Mapping[str, Sequence[float]],
                   rng: random.Random, *, commitments: Mapping[str, Sequence[str]] | None = None,
-                  makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT,
+                  makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT, service_m: float = 0.0,
                   max_passes: int = 50) -> TeamPlan:
     """The improved allocation with its routes and figures (see the module comment).
 
     ``commitments[v]`` lists targets currently assigned to ``v``; those still in
     ``targets`` form the second starting plan, with every other target inserted
-    where it lengthens the objective least.
+    where it lengthens the objective least. The objective is the total route length
+    plus ``makespan_weight`` times the largest ``route length + service_m * targets``:
+    ``service_m`` is the time an inspection takes expressed in metres of travel
+    (duration times speed), so the makespan term balances the inspection work too.
     """
     if not vehicles:
         raise ValueError("no vehicle to allocate targets to")
     if makespan_weight < 0:
         raise ValueError(f"makespan_weight must be >= 0, got {makespan_weight}")
+    if service_m < 0:
+        raise ValueError(f"service_m must be >= 0, got {service_m}")
     team = sorted(vehicles)
-    ev = _Evaluator(vehicles, targets)
+    ev = _Evaluator(vehicles, targets, service_m)
     seeds: list[dict[str, frozenset[str]]] = []
     current = _from_commitments(team, targets, commitments or {}, ev, makespan_weight)
     seeds.append(current)
@@ -121,10 +129,11 @@ def improved_plan(vehicles: Mapping[str, Sequence[float]], targets: Mapping[str,
 def improved_allocation(vehicles: Mapping[str, Sequence[float]],
                         targets: Mapping[str, Sequence[float]], rng: random.Random, *,
                         commitments: Mapping[str, Sequence[str]] | None = None,
-                        makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT) -> dict[str, str]:
+                        makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT,
+                        service_m: float = 0.0) -> dict[str, str]:
     """Target id -> vehicle id by ``improved_plan``."""
     plan = improved_plan(vehicles, targets, rng, commitments=commitments,
-                         makespan_weight=makespan_weight)
+                         makespan_weight=makespan_weight, service_m=service_m)
     return {t: v for v, route in plan.routes.items() for t in route}
 
 

@@ -38,7 +38,8 @@ def run_closed_loop(method: Method, targets: Sequence[tuple[float, float, float]
                     starts: Sequence[tuple[float, float, float]], *, seed: int = 0,
                     detection_period_s: float = 60.0, speed_mps: float = 0.5,
                     inspection_s: float = 150.0, replan_period_s: float = 60.0,
-                    dt_s: float = 5.0, time_limit_s: float = 20_000.0) -> LoopResult:
+                    dt_s: float = 5.0, time_limit_s: float = 20_000.0,
+                    allocator_options: dict[str, float] | None = None) -> LoopResult:
     """Run one mission; target i is detected at ``(i + 1) * detection_period_s``."""
     wm = new_world_model("sauv1")
     add_vehicle(wm, "sauv1", "SearchAUV", "search", (0.0, 0.0, 10.0))
@@ -46,7 +47,8 @@ def run_closed_loop(method: Method, targets: Sequence[tuple[float, float, float]
     pos = {n: tuple(s) for n, s in zip(names, starts, strict=True)}
     for n in names:
         add_vehicle(wm, n, "InspectionAUV", "inspection classification", pos[n])
-    allocator = Allocator("sauv1", method, random.Random(seed), replan_period_s=replan_period_s)
+    allocator = Allocator("sauv1", method, random.Random(seed), replan_period_s=replan_period_s,
+                          **(allocator_options or {}))
     executors = {n: InspectionExecutor(n, method, random.Random(f"{seed}:{n}")) for n in names}
     distance = dict.fromkeys(names, 0.0)
     inspected: dict[str, list[str]] = {n: [] for n in names}

@@ -9,7 +9,12 @@ import random
 import pytest
 
 from planner.clustering import efficient_allocation
-from planner.improved import improved_allocation, improved_plan, route_order
+from planner.improved import (
+    DEFAULT_MAKESPAN_WEIGHT,
+    improved_allocation,
+    improved_plan,
+    route_order,
+)
 from planner.tsp import exact_open_path, path_cost_m
 
 
@@ -37,7 +42,8 @@ def test_plan_covers_every_target_once_and_adds_up() -> None:
                for v, r in plan.routes.items()]
     assert plan.total_m == pytest.approx(sum(lengths))
     assert plan.makespan_m == pytest.approx(max(lengths))
-    assert plan.objective_m == pytest.approx(plan.total_m + 0.5 * plan.makespan_m)
+    expected = plan.total_m + DEFAULT_MAKESPAN_WEIGHT * plan.makespan_m
+    assert plan.objective_m == pytest.approx(expected)
 
 
 def test_fixes_kmeans_sending_a_far_vehicle() -> None:
@@ -80,3 +86,18 @@ def test_makespan_weight_shares_the_work() -> None:
         improved_plan(vehicles, targets, random.Random(0), makespan_weight=-1.0)
     with pytest.raises(ValueError):
         improved_plan({}, targets, random.Random(0))
+
+
+def test_service_distance_balances_the_number_of_inspections() -> None:
+    # all six targets lie just past vehicle a; b is 30 m further back. On distance
+    # alone a does everything; when each inspection is worth 75 m of travel, the
+    # makespan term hands b a share.
+    vehicles = {"vehicle/a": (0.0, 0.0), "vehicle/b": (-30.0, 0.0)}
+    targets = {f"target/{i}": (1.0 + i, 0.0) for i in range(6)}
+    alone = improved_allocation(vehicles, targets, random.Random(0))
+    shared = improved_allocation(vehicles, targets, random.Random(0), service_m=75.0)
+    assert set(alone.values()) == {"vehicle/a"}
+    counts = sorted(list(shared.values()).count(v) for v in vehicles)
+    assert counts[0] >= 2
+    with pytest.raises(ValueError):
+        improved_plan(vehicles, targets, random.Random(0), service_m=-1.0)
