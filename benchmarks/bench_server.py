@@ -162,13 +162,47 @@ def run(total: int, batch: int) -> dict[str, Any]:
     return results
 
 
+def in_process(batch: int, batches: int = 5) -> dict[str, Any]:
+    """Batched ``assert`` through ``handle_request`` (msgpack in and out, no network), on
+    each store: separates the service's own cost from the store's and the transport's."""
+    from wm_client import wire
+    from wm_client.clock import ManualClock
+    from wm_server.service import WorldModelService
+    from wm_server.store import open_store
+
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="bench-service-") as tmp:
+        for name, data_dir in (("memory", None), ("durable", Path(tmp) / "data")):
+            store = open_store(data_dir)
+            service = WorldModelService(VEHICLE, store, clock=ManualClock())
+            service.assert_values([NewValue(f"vehicle/v{k}", "type", "SearchAUV", 0.0)
+                                   for k in range(ENTITIES)])
+            t = 1.0
+            elapsed = 0.0
+            for _ in range(batches):
+                items = []
+                for i in range(batch):
+                    t += 0.001
+                    items.append([f"vehicle/v{i % ENTITIES}", "position", [1.0, t, 10.0], t])
+                payload = wire.pack({"values": items})
+                t0 = time.perf_counter()
+                service.handle_request("assert", payload)
+                elapsed += time.perf_counter() - t0
+            out[f"in_process_{name}_assert_pv_per_s"] = round(batch * batches / elapsed)
+            store.close()
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--total", type=int, default=1_000_000, help="values to pre-fill")
     parser.add_argument("--batch", type=int, default=10_000, help="values per assert")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--in-process-only", action="store_true",
+                        help="only the in-process (no network) assert figures")
     args = parser.parse_args()
-    results = run(args.total, args.batch)
+    results = {} if args.in_process_only else run(args.total, args.batch)
+    results.update(in_process(args.batch))
     results["cpu_count"] = os.cpu_count()
     if args.json:
         print(json.dumps(results))

@@ -211,7 +211,7 @@ class WorldModelService:
         """Counters: values stored, entities by class, own seq, uptime, store bytes, sync."""
         with self._lock:
             by_class: dict[str, int] = {}
-            for entity in self.store.entities_of("Entity"):
+            for entity in self.store.entities_of("Entity"):  # 'type' applies to Entity only
                 cls = self.store.entity_class(entity) or "Entity"
                 by_class[cls] = by_class.get(cls, 0) + 1
             out: dict[str, Any] = {
