@@ -23,6 +23,7 @@ from typing import Protocol
 from wm_client.clock import Clock, MissionClock
 from wm_client.model import PropertyValue, check_vehicle_id
 from wm_client.transport import Closeable, IncomingQuery, Session, TransportError
+from wm_client.wire import error_reply
 from wm_server.notifications import change_key
 from wm_server.requests import OPS
 from wm_server.service import WorldModelService
@@ -106,7 +107,10 @@ class RequestWorker:
             self._queue.put_nowait((op, query))
         except queue.Full:
             self.rejected_busy += 1
-            query.drop()
+            try:
+                query.reply(error_reply("busy", f"server busy: {QUEUE_LIMIT} requests queued"))
+            except Exception:
+                query.drop()
 
     def _loop(self) -> None:
         while True:
