@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="channel RNG seed (default 0)")
     parser.add_argument("--stats-interval-s", type=float, default=10.0,
                         help="wall seconds between stats log lines")
+    parser.add_argument("--connect-timeout-s", type=float, default=30.0,
+                        help="wall seconds to keep retrying an island that does not answer")
     parser.add_argument("--log-level", default="INFO")
     add_channel_arguments(parser)
 
@@ -61,6 +63,7 @@ def parse_islands(items: list[str], config: dict[str, Any]) -> dict[str, str]:
 def run(args: argparse.Namespace) -> int:
     """Run the proxy until a signal; 0 on clean shutdown, 2 on bad options."""
     from channel_sim.proxy import LinkProxy
+    from wm_client.transport import TransportError
 
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr, format="%(message)s")
     try:
@@ -72,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         seed = int(getattr(args, "seed", config.get("seed", 0)))
         prefix = str(getattr(args, "prefix", config.get("prefix", "auvwm")))
         proxy = LinkProxy(islands, params=params, seed=seed, time_scale=time_scale,
-                          prefix=prefix, stats_interval_s=args.stats_interval_s)
+                          prefix=prefix, stats_interval_s=args.stats_interval_s,
+                          connect_timeout_s=args.connect_timeout_s)
     except (ValueError, ChannelParamsError) as exc:
         print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
         return 2
@@ -83,7 +87,11 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGINT, _handle)
     signal.signal(signal.SIGTERM, _handle)
-    proxy.start()
+    try:
+        proxy.start()
+    except TransportError as exc:
+        print(json.dumps({"event": "island_unreachable", "error": str(exc)}), file=sys.stderr)
+        return 1
     try:
         while not stop.wait(0.5):
             if proxy.wait(0):

@@ -94,3 +94,17 @@ def test_per_one_lets_nothing_through(islands) -> None:
     finally:
         proxy.close()
         closer.close()
+
+
+def test_proxy_command_reads_toml_and_fails_cleanly_without_islands(tmp_path, free_port) -> None:
+    import argparse
+
+    from auvwm.commands.proxy import add_arguments, run
+
+    cfg = tmp_path / "proxy.toml"
+    cfg.write_text(f'time_scale = 10.0\nseed = 3\n[islands]\na = "tcp/127.0.0.1:{free_port()}"\n'
+                   f'b = "tcp/127.0.0.1:{free_port()}"\n[channel]\npacket_error_rate = 0.3\n'
+                   'burst = "0.05,0.25"\n')
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert run(parser.parse_args(["--config", str(cfg), "--connect-timeout-s", "0.5"])) == 1
