@@ -85,19 +85,23 @@ def run(args: argparse.Namespace) -> int:
     def _handle(signum: int, frame: FrameType | None) -> None:
         stop.set()
 
-    signal.signal(signal.SIGINT, _handle)
-    signal.signal(signal.SIGTERM, _handle)
+    previous = {sig: signal.signal(sig, _handle) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        proxy.start()
-    except TransportError as exc:
-        print(json.dumps({"event": "island_unreachable", "error": str(exc)}), file=sys.stderr)
-        return 1
-    try:
-        while not stop.wait(0.5):
-            if proxy.wait(0):
-                break
+        try:
+            proxy.start()
+        except TransportError as exc:
+            print(json.dumps({"event": "island_unreachable", "error": str(exc)}),
+                  file=sys.stderr)
+            return 1
+        try:
+            while not stop.wait(0.5):
+                if proxy.wait(0):
+                    break
+        finally:
+            final = proxy.stats()
+            proxy.close()
+            print(json.dumps({"event": "proxy_stopped", **final}), file=sys.stderr)
     finally:
-        final = proxy.stats()
-        proxy.close()
-        print(json.dumps({"event": "proxy_stopped", **final}), file=sys.stderr)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
