@@ -65,9 +65,10 @@ class Server:
                 time.sleep(0.05)
         raise RuntimeError("server did not become ready")
 
-    def rss_mb(self) -> float:
+    def rss_mb(self, field: str = "VmRSS") -> float:
+        """Resident MB (``VmRSS``; ``RssAnon`` leaves out mapped store files)."""
         for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
+            if line.startswith(field + ":"):
                 return int(line.split()[1]) / 1024
         return float("nan")
 
@@ -147,6 +148,7 @@ def run(total: int, batch: int) -> dict[str, Any]:
                 results["stored"] = int(client.stats()["values_stored"])
                 results["latest_median_ms_at_total"] = round(latest_latency_ms(client, rng), 3)
                 results["server_rss_mb_at_total"] = round(server.rss_mb(), 1)
+                results["server_rss_anon_mb_at_total"] = round(server.rss_mb("RssAnon"), 1)
                 results["store_bytes_at_total"] = int(client.stats()["store_bytes"])
         finally:
             server.stop()

@@ -23,7 +23,7 @@ from typing import Protocol
 from wm_client.clock import Clock, MissionClock
 from wm_client.model import PropertyValue, check_vehicle_id
 from wm_client.transport import Closeable, IncomingQuery, Session, TransportError
-from wm_client.wire import error_reply
+from wm_client.wire import encode_pv, error_reply, pack
 from wm_server.notifications import change_key
 from wm_server.requests import OPS
 from wm_server.service import WorldModelService
@@ -143,8 +143,6 @@ class ChangePublisher:
         self.errors = 0
 
     def __call__(self, pv: PropertyValue) -> None:
-        from wm_client.wire import encode_pv, pack
-
         key = change_key(self._prefix, self._service.vehicle,
                          self._service.entity_class(pv.entity), pv)
         try:
