@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from tests.store.conftest import Backend
-from wm_client.model import EntityRef, PropertyValue
+from wm_client.model import EntityRef, PropertyValue, Value
 from wm_server.store import WorldStore
 
 
@@ -70,7 +70,7 @@ def test_history_ranges_are_closed_and_sorted(store: WorldStore) -> None:
     assert store.history("vehicle/none", "speed_mps") == []
 
 
-ROUND_TRIP_VALUES = [
+ROUND_TRIP_VALUES: list[Value] = [
     True, False, 0, -7, 2**70, 1.5, -0.0, 0.1, 1e300, 5e-324, 123456789.12345679,
     "", "plain", "unicode ünïcødé ✓ \"quoted\" 'single' \\ back\nnewline\r\t",
     "\x00\x07\x1f controls } { . ; # <iri> \\u0022 \U0001F41F", '"""', "\\", "x" * 4096,

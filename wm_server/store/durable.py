@@ -12,12 +12,13 @@ import threading
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, Store
+from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, QuerySolutions, Store
 
 from wm_client.model import PropertyValue
 from wm_client.vocabulary import CLASS_NAMES, subclasses
 from wm_server.store import rdf_mapping as rdf
-from wm_server.store.sparql import run_query
+from wm_server.store import rdf_text
+from wm_server.store.sparql import PREFIXES, run_query
 
 _DEFAULT = DefaultGraph()
 _PV_TYPE_COUNT = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv a ont:PropertyValue }"
@@ -91,40 +92,44 @@ class DurableStore:
             batch: dict[tuple[str, int], PropertyValue] = {}
             for pv in values:
                 fact = (pv.source, pv.seq)
-                if fact not in batch and not self._contains(store, pv.source, pv.seq):
-                    batch[fact] = pv
+                if fact in batch:
+                    continue
+                # A seq above the source's highest stored one is new without a look-up.
+                if pv.seq <= self._max_seq.get(pv.source, 0) and self._contains(
+                        store, pv.source, pv.seq):
+                    continue
+                batch[fact] = pv
             if not batch:
                 return 0
-            quads: list[Quad] = []
+            insert: list[str] = []
             newest: dict[tuple[str, str], PropertyValue] = {}
             seqs: dict[str, int] = {}
             for pv in batch.values():
-                quads.extend(rdf.pv_quads(pv))
+                insert.append(rdf_text.pv_lines(pv))
                 key = (pv.entity, pv.prop)
                 current = newest.get(key)
                 if current is None:
                     current = self._latest.get(pv.entity, {}).get(pv.prop)
                     if current is None:
-                        quads.extend(rdf.attribute_quads(pv.entity, pv.prop))
+                        insert.append(rdf_text.attribute_lines(pv.entity, pv.prop))
                 if current is None or rdf.sort_key(pv) > rdf.sort_key(current):
                     newest[key] = pv
                 elif key not in newest:
                     newest[key] = current
                 if pv.seq > seqs.get(pv.source, self._max_seq.get(pv.source, 0)):
                     seqs[pv.source] = pv.seq
-            superseded: list[Quad] = []
+            delete: list[str] = []
             for (entity, prop), pv in newest.items():
                 old = self._latest.get(entity, {}).get(prop)
                 if old is not pv:
-                    quads.append(rdf.latest_quad(pv))
+                    insert.append(rdf_text.latest_line(pv))
                     if old is not None:
-                        superseded.append(rdf.latest_quad(old))
-            for source, seq in seqs.items():
-                quads.append(rdf.max_seq_quad(source, seq))
-                if source in self._max_seq:
-                    superseded.append(rdf.max_seq_quad(source, self._max_seq[source]))
+                        delete.append(rdf_text.latest_line(old))
+            insert_meta = [rdf_text.max_seq_line(src, seq) for src, seq in seqs.items()]
+            delete_meta = [rdf_text.max_seq_line(src, self._max_seq[src])
+                           for src in seqs if src in self._max_seq]
             # The one transaction: after it returns the whole batch is stored.
-            store.update(rdf.data_update(superseded, quads))
+            store.update(rdf_text.batch_update(delete, delete_meta, insert, insert_meta))
             for pv in newest.values():
                 self._set_latest(pv)
             self._max_seq.update(seqs)
@@ -175,22 +180,27 @@ class DurableStore:
     def history(
         self, entity: str, prop: str, start_s: float | None = None, end_s: float | None = None
     ) -> list[PropertyValue]:
-        """Values of the Attribute with ``start_s <= timestamp_s <= end_s``, oldest first."""
+        """Values of the Attribute with ``start_s <= timestamp_s <= end_s``, oldest first
+        (one SPARQL query; the time filter runs inside the store)."""
         store = self._db
-        attr = rdf.attribute_node(entity, prop)
+        filters = []
+        if start_s is not None:
+            filters.append(f'?t >= "{float(start_s)!r}"^^xsd:double')
+        if end_s is not None:
+            filters.append(f'?t <= "{float(end_s)!r}"^^xsd:double')
+        where = f"FILTER({' && '.join(filters)})" if filters else ""
+        query = (f"SELECT ?v ?t ?src ?seq WHERE {{ ?pv ont:ofAttribute "
+                 f"<{rdf.attribute_node(entity, prop).value}> ; ont:hasValue ?v ; "
+                 f"ont:hasTimestamp ?t ; ont:hasSource ?src ; ont:hasSequence ?seq . {where} }}")
+        solutions = store.query(query, prefixes=PREFIXES)
+        if not isinstance(solutions, QuerySolutions):
+            raise RuntimeError("a SELECT query did not return solutions")  # our own bug
         out: list[PropertyValue] = []
-        for quad in store.quads_for_pattern(None, rdf.OF_ATTRIBUTE, attr, _DEFAULT):
-            subject = quad.subject
-            if not isinstance(subject, NamedNode):
-                continue
-            if start_s is not None or end_s is not None:
-                t = _timestamp_of(store, subject)
-                if t is None or (start_s is not None and t < start_s) or (
-                        end_s is not None and t > end_s):
-                    continue
-            value = self._read_pv(subject)
-            if value is not None:
-                out.append(value)
+        for row in solutions:
+            t, src, seq = row[1], row[2], row[3]
+            if isinstance(t, Literal) and isinstance(src, NamedNode) and isinstance(seq, Literal):
+                out.append(PropertyValue(entity, prop, rdf.term_value(row[0]), float(t.value),
+                                         rdf.source_of(src), int(seq.value)))
         out.sort(key=rdf.sort_key)
         return out
 
@@ -281,9 +291,3 @@ def _seq_of(quad: Quad) -> int:
     obj = quad.object
     return int(obj.value) if isinstance(obj, Literal) else 0
 
-
-def _timestamp_of(store: Store, node: NamedNode) -> float | None:
-    for quad in store.quads_for_pattern(node, rdf.HAS_TIMESTAMP, None, _DEFAULT):
-        if isinstance(quad.object, Literal):
-            return float(quad.object.value)
-    return None

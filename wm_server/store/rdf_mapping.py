@@ -271,32 +271,6 @@ def pv_from_quads(quads: Iterable[Quad]) -> PropertyValue | None:
                          source_of(source), int(seq.value))
 
 
-def data_update(delete: Iterable[Quad], insert: Iterable[Quad]) -> str:
-    """One SPARQL update that deletes then inserts the given quads (one transaction).
-
-    Terms are written in their N-Triples form as pyoxigraph renders them, which SPARQL
-    reads back exactly; quads outside the default graph go in ``GRAPH`` blocks.
-    """
-    parts: list[str] = []
-    for keyword, quads in (("DELETE DATA", delete), ("INSERT DATA", insert)):
-        default: list[str] = []
-        named: dict[str, list[str]] = {}
-        for quad in quads:
-            line = f"{quad.subject} {quad.predicate} {quad.object} ."
-            graph = quad.graph_name
-            if isinstance(graph, DefaultGraph):
-                default.append(line)
-            else:
-                named.setdefault(str(graph), []).append(line)
-        if not default and not named:
-            continue
-        body = "\n".join(default)
-        for graph_name, lines in named.items():
-            body += f"\nGRAPH {graph_name} {{\n" + "\n".join(lines) + "\n}"
-        parts.append(f"{keyword} {{\n{body}\n}}")
-    return " ;\n".join(parts)
-
-
 def sort_key(pv: PropertyValue) -> tuple[float, str, int]:
     """The order of values of one Attribute: timestamp, then source, then seq."""
     return (pv.timestamp_s, pv.source, pv.seq)
