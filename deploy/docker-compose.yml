@@ -115,7 +115,7 @@ services:
       - --island=sauv1=tcp/server-sauv1:7447
       - --island=iauv1=tcp/server-iauv1:7447
       - --island=iauv2=tcp/server-iauv2:7447
-      - --per=${AUVWM_PER:-0.2}
+      - --packet-error-rate=${AUVWM_PER:-0.2}
       - --time-scale=${AUVWM_TIME_SCALE:-60}
       - --seed=${AUVWM_SEED:-1}
     networks: [island-sauv1, island-iauv1, island-iauv2]

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from auvwm.live.health import query_stats_args, stats_ok
 from auvwm.live.localize import LocalPlan, LocalService
 from auvwm.live.logs import Printer
 
@@ -368,6 +369,9 @@ class Supervisor:
 
 
 def _run_check(argv: tuple[str, ...], svc: LocalService, timeout_s: float) -> bool:
+    query = query_stats_args(argv)
+    if query is not None:
+        return stats_ok(*query, timeout_s=timeout_s)
     try:
         done = subprocess.run(
             list(argv), cwd=svc.cwd, env=dict(svc.env), stdin=subprocess.DEVNULL,

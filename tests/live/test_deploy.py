@@ -62,3 +62,27 @@ def test_mission_start_is_required():
 
     with pytest.raises(ComposeError, match="AUVWM_MISSION_START"):
         load_compose(COMPOSE, {})
+
+
+def _parse(argv):
+    from auvwm.cli import build_parser
+
+    assert argv[0] == "auvwm", argv
+    try:
+        return build_parser().parse_args(list(argv[1:]))
+    except SystemExit as exc:  # argparse exits on an unknown flag
+        raise AssertionError(f"auvwm rejects {' '.join(argv)}") from exc
+
+
+def test_every_service_command_and_healthcheck_parses_with_the_cli():
+    project = load_compose(COMPOSE, ENV)
+    for name, spec in project.services.items():
+        args = _parse(spec.command)
+        assert args.command in name or args.command in ("proxy", "monitor", "allocator"), name
+        if spec.healthcheck is not None:
+            _parse(spec.healthcheck.test)
+
+
+def test_command_parse_check_can_fail():
+    with pytest.raises(AssertionError, match="rejects"):
+        _parse(("auvwm", "proxy", "--per=0.2"))

@@ -1,0 +1,78 @@
+# Rule: `auvwm allocator` runs the leader's planner.allocator.Allocator (the object the
+# simulator steps) as its own process against the leader's server, on the mission clock.
+"""``auvwm allocator``: the leader's task allocator as a live daemon."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import sys
+import threading
+
+from auvwm.live.daemon_loop import JsonLog, RetryingWorldModel, install_stop_handlers, run_stepper
+from auvwm.live.options import (
+    add_clock_arguments,
+    add_scenario_arguments,
+    add_server_arguments,
+    mission_clock,
+    mission_scenario,
+)
+
+COMMAND = "allocator"
+HELP = "Run the leader's allocator against the leader's server, on the mission clock."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``auvwm allocator``."""
+    add_server_arguments(parser)
+    add_scenario_arguments(parser, with_targets=False)
+    parser.add_argument("--replan-period-s", type=float, default=None,
+                        help="mission seconds between re-plans (default: the scenario's)")
+    add_clock_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Allocate until SIGINT/SIGTERM; 0 on clean shutdown, 2 on bad options."""
+    from channel_sim.scenario import ScenarioError
+    from planner.allocator import Allocator
+    from planner.knowledge import check_method
+    from planner.roles import LEADER, interests_for_role
+    from wm_client.client import ZenohClient
+
+    log = JsonLog("allocator", args.vehicle)
+    try:
+        clock = mission_clock(args)
+        scenario = mission_scenario(args)
+        if args.vehicle != scenario.leader:
+            raise ValueError(f"the allocator runs on the leader {scenario.leader!r}, "
+                             f"not {args.vehicle!r}")
+        period_s = scenario.replan_period_s if args.replan_period_s is None \
+            else args.replan_period_s
+        allocator = Allocator(scenario.leader, check_method(scenario.method),
+                              random.Random(f"allocator:{args.seed}"), replan_period_s=period_s)
+    except (ValueError, ScenarioError) as exc:
+        print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    install_stop_handlers(stop, log)
+    wm = RetryingWorldModel(
+        lambda: ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
+                            timeout_s=args.request_timeout_s),
+        args.vehicle, stop, log,
+    )
+    log("started", method=scenario.method, replan_period_s=period_s, seed=args.seed,
+        time_scale=clock.time_scale, now_s=round(clock.now_s(), 3))
+    steps = 0
+    try:
+        try:
+            wm.declare_interest(interests_for_role(LEADER))
+        except Exception as exc:  # DaemonStopping before the server ever answered
+            log("stopped_before_start", error=type(exc).__name__)
+            return 0
+        steps = run_stepper(allocator.step, wm, clock, stop, log)
+    finally:
+        wm.close()
+    log("stopped", steps=steps, tasks_created=allocator.tasks_created,
+        assignments_written=allocator.assignments_written, replans=allocator.replans)
+    return 0

@@ -1,0 +1,95 @@
+# Rule: `auvwm monitor` parses options and runs auvwm.live.monitor.MissionMonitor; its exit
+# code is the mission's outcome (0 complete, 1 not complete in time), so a launcher or
+# `docker compose up --exit-code-from monitor` reports whether the mission completed.
+"""``auvwm monitor``: watch a live team and exit 0 when the mission completes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+from pathlib import Path
+
+from auvwm.live.daemon_loop import JsonLog, install_stop_handlers
+from auvwm.live.options import (
+    add_clock_arguments,
+    add_scenario_arguments,
+    mission_clock,
+    mission_scenario,
+)
+
+COMMAND = "monitor"
+HELP = "Watch every vehicle's server; exit 0 when every vehicle knows every classification."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``auvwm monitor``."""
+    parser.add_argument("--island", action="append", default=[], metavar="VEHICLE=ENDPOINT",
+                        help="a vehicle and its server's endpoint (repeat for every vehicle)")
+    parser.add_argument("--prefix", default="auvwm", help="Zenoh key prefix")
+    add_scenario_arguments(parser, with_targets=True)
+    add_clock_arguments(parser)
+    parser.add_argument("--timeout-s", type=float, default=None,
+                        help="give up at this mission time (default: the scenario's limit)")
+    parser.add_argument("--poll-s", type=float, default=1.0,
+                        help="wall seconds between polls of every server")
+    parser.add_argument("--result", default=None, metavar="FILE",
+                        help="also write the summary JSON here")
+
+
+def parse_islands(items: list[str]) -> dict[str, str]:
+    """``["sauv1=tcp/127.0.0.1:7447", ...]`` -> {vehicle: endpoint}; ValueError if malformed."""
+    islands: dict[str, str] = {}
+    for item in items:
+        vehicle, sep, endpoint = item.partition("=")
+        if not sep or not vehicle.strip() or not endpoint.strip():
+            raise ValueError(f"--island wants VEHICLE=ENDPOINT, got {item!r}")
+        islands[vehicle.strip()] = endpoint.strip()
+    if not islands:
+        raise ValueError("give every vehicle's server with --island VEHICLE=ENDPOINT")
+    return islands
+
+
+def run(args: argparse.Namespace) -> int:
+    """0 when the mission completed, 1 when it did not in time, 2 on bad options, 3 stopped."""
+    from auvwm.live.monitor import MissionMonitor
+    from channel_sim.scenario import ScenarioError, generate_targets
+    from wm_client.client import ZenohClient
+
+    log = JsonLog("monitor", "team")
+    try:
+        clock = mission_clock(args)
+        scenario = mission_scenario(args)
+        islands = parse_islands(args.island)
+        if args.poll_s <= 0:
+            raise ValueError(f"--poll-s must be positive, got {args.poll_s}")
+        timeout_s = scenario.time_limit_s if args.timeout_s is None else float(args.timeout_s)
+        stop = threading.Event()
+        monitor = MissionMonitor(
+            scenario, generate_targets(scenario, args.seed), islands,
+            lambda v: ZenohClient(islands[v], v, prefix=args.prefix, timeout_s=5.0),
+            clock, stop, log, timeout_s=timeout_s, poll_s=args.poll_s,
+        )
+    except (ValueError, ScenarioError) as exc:
+        print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
+        return 2
+    install_stop_handlers(stop, log)
+    try:
+        summary = monitor.run()
+    finally:
+        monitor.close()
+    summary["seed"] = args.seed
+    text = json.dumps(summary, sort_keys=True)
+    if args.result:
+        path = Path(args.result)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text + "\n", encoding="utf-8")
+    print(json.dumps({"event": "mission_summary", **summary}, sort_keys=True), flush=True)
+    if summary["completed"]:
+        log("mission_complete", completion_time_s=summary["completion_time_s"])
+        return 0
+    if stop.is_set():
+        return 3
+    log("mission_incomplete", "error", ended_at_s=summary["ended_at_s"])
+    return 1

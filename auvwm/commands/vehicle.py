@@ -1,0 +1,73 @@
+# Rule: `auvwm vehicle` wires one vehicle's behaviour (channel_sim.vehicle_sim, the same
+# class the simulator steps) to its own server through ZenohClient and to the scaled wall
+# clock. It holds no mission logic of its own.
+"""``auvwm vehicle``: a live vehicle (planner, executor and navigation simulation)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+
+from auvwm.live.daemon_loop import JsonLog, RetryingWorldModel, install_stop_handlers, run_stepper
+from auvwm.live.options import (
+    add_clock_arguments,
+    add_scenario_arguments,
+    add_server_arguments,
+    mission_clock,
+    mission_scenario,
+)
+
+COMMAND = "vehicle"
+HELP = "Run a live vehicle: its behaviour stepped on the mission clock against its own server."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``auvwm vehicle``."""
+    add_server_arguments(parser)
+    parser.add_argument("--role", required=True, choices=("search", "inspection"),
+                        help="the vehicle's role (must match the scenario's team)")
+    add_scenario_arguments(parser, with_targets=True)
+    add_clock_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Step the vehicle until SIGINT/SIGTERM; 0 on clean shutdown, 2 on bad options."""
+    from channel_sim.scenario import ScenarioError, generate_targets
+    from channel_sim.vehicle_sim import build_vehicle
+    from wm_client.client import ZenohClient
+
+    log = JsonLog("vehicle", args.vehicle)
+    try:
+        clock = mission_clock(args)
+        scenario = mission_scenario(args)
+        specs = {s.vehicle: s for s in scenario.vehicles()}
+        spec = specs.get(args.vehicle)
+        if spec is None:
+            raise ValueError(f"vehicle {args.vehicle!r} is not in the scenario's team "
+                             f"({', '.join(specs)})")
+        if spec.role != args.role:
+            raise ValueError(f"vehicle {args.vehicle!r} has role {spec.role!r} in the "
+                             f"scenario, not {args.role!r}")
+        behaviour = build_vehicle(scenario, spec, generate_targets(scenario, args.seed),
+                                  method=scenario.method, seed=args.seed)
+    except (ValueError, ScenarioError) as exc:
+        print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    install_stop_handlers(stop, log)
+    wm = RetryingWorldModel(
+        lambda: ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
+                            timeout_s=args.request_timeout_s),
+        args.vehicle, stop, log,
+    )
+    log("started", role=args.role, method=scenario.method, targets=scenario.targets,
+        seed=args.seed, time_scale=clock.time_scale, now_s=round(clock.now_s(), 3))
+    try:
+        steps = run_stepper(behaviour.step, wm, clock, stop, log)
+    finally:
+        wm.close()
+    log("stopped", steps=steps, distance_m=round(behaviour.distance_m, 3),
+        outages=wm.outages, retries=wm.retries)
+    return 0

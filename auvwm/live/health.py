@@ -1,0 +1,51 @@
+# Rule: a health check of the form `auvwm query --connect EP --vehicle V stats` is run
+# in-process (one short Zenoh session) instead of starting a Python interpreter per check:
+# on a 2-core machine the interpreters of a dozen checks slowed the team's start-up.
+"""In-process evaluation of ``auvwm query ... stats`` health checks."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+def query_stats_args(argv: Sequence[str]) -> tuple[str, str, str] | None:
+    """(endpoint, vehicle, prefix) if ``argv`` is ``<python> -m auvwm.cli query ... stats``."""
+    if len(argv) < 4 or tuple(argv[1:4]) != ("-m", "auvwm.cli", "query"):
+        return None
+    rest = list(argv[4:])
+    if not rest or rest[-1] != "stats":
+        return None
+    options: dict[str, str] = {}
+    words = rest[:-1]
+    i = 0
+    while i < len(words):
+        word = words[i]
+        if not word.startswith("--"):
+            return None
+        name, sep, value = word.partition("=")
+        if not sep:
+            if i + 1 >= len(words):
+                return None
+            value = words[i + 1]
+            i += 1
+        options[name] = value
+        i += 1
+    if set(options) - {"--connect", "--vehicle", "--prefix", "--timeout"}:
+        return None
+    if "--connect" not in options or "--vehicle" not in options:
+        return None
+    return options["--connect"], options["--vehicle"], options.get("--prefix", "auvwm")
+
+
+def stats_ok(endpoint: str, vehicle: str, prefix: str, timeout_s: float) -> bool:
+    """True if the world-model server of ``vehicle`` at ``endpoint`` answers ``stats``."""
+    from wm_client.api import WorldModelError
+    from wm_client.client import ZenohClient
+
+    try:
+        with ZenohClient(endpoint, vehicle, prefix=prefix, timeout_s=timeout_s,
+                         connect_timeout_s=timeout_s) as client:
+            client.stats()
+    except (WorldModelError, ValueError):
+        return False
+    return True

@@ -1,0 +1,188 @@
+# Rule: the live mission monitor only watches: it reads each vehicle's own server (change
+# notifications, plus a periodic poll that covers restarts and missed notifications) and
+# decides completion with the simulator's MissionObserver. It never writes knowledge.
+"""Watch a live team's servers until the paper's completion condition holds."""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from auvwm.live.daemon_loop import JsonLog
+from channel_sim.observer import MissionObserver
+from channel_sim.scenario import INSPECTION_ROLE, Scenario, TargetTruth
+from wm_client.api import WorldModel, WorldModelError
+from wm_client.clock import MissionClock
+from wm_client.model import EntityRef, PropertyValue
+
+Connect = Callable[[str], WorldModel]
+
+
+class MissionMonitor:
+    """Observes every island; ``run()`` returns the mission summary (completed or not)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        truth: tuple[TargetTruth, ...],
+        islands: Mapping[str, str],
+        connect: Connect,
+        clock: MissionClock,
+        stop: threading.Event,
+        log: JsonLog,
+        *,
+        timeout_s: float,
+        poll_s: float = 1.0,
+    ) -> None:
+        team = [s.vehicle for s in scenario.vehicles()]
+        if sorted(islands) != sorted(team):
+            raise ValueError(f"--island vehicles {sorted(islands)} do not match the "
+                             f"scenario's team {sorted(team)}")
+        self.scenario = scenario
+        self.truth = truth
+        self.islands = dict(islands)
+        self.clock = clock
+        self.stop = stop
+        self.log = log
+        self.timeout_s = timeout_s
+        self.poll_s = poll_s
+        self.observer = MissionObserver(team, [t.entity for t in truth])
+        self._connect = connect
+        self._clients: dict[str, WorldModel] = {}
+        self._streams: dict[str, Any] = {}
+        self._arrivals: queue.Queue[tuple[str, float, PropertyValue]] = queue.Queue()
+        self.reconnects = 0
+
+    # ------------------------------------------------------------------ connections
+    def _client(self, vehicle: str) -> WorldModel | None:
+        client = self._clients.get(vehicle)
+        if client is not None:
+            return client
+        try:
+            client = self._connect(vehicle)
+            subscribe = getattr(client, "subscribe", None)
+            if callable(subscribe):
+                self._streams[vehicle] = subscribe(
+                    self._on_change(vehicle), cls="Target", prop="classification")
+        except WorldModelError as exc:
+            self.log("server_unavailable", "warning", island=vehicle, error=str(exc))
+            self._drop(vehicle, client)
+            return None
+        self._clients[vehicle] = client
+        self.log("watching", island=vehicle, endpoint=self.islands[vehicle])
+        return client
+
+    def _drop(self, vehicle: str, client: WorldModel | None) -> None:
+        stream = self._streams.pop(vehicle, None)
+        if stream is not None:
+            stream.cancel()
+        self._clients.pop(vehicle, None)
+        closer = getattr(client, "close", None)
+        if callable(closer):
+            closer()
+
+    def _on_change(self, vehicle: str) -> Callable[[PropertyValue], None]:
+        def on_change(pv: PropertyValue) -> None:  # runs on the stream's thread
+            self._arrivals.put((vehicle, self.clock.now_s(), pv))
+
+        return on_change
+
+    def close(self) -> None:
+        """Close every client."""
+        for vehicle, client in list(self._clients.items()):
+            self._drop(vehicle, client)
+
+    # ------------------------------------------------------------------ watching
+    def _poll(self, vehicle: str) -> None:
+        client = self._client(vehicle)
+        if client is None:
+            return
+        try:
+            states = client.entities("Target")
+        except WorldModelError as exc:
+            self.log("server_lost", "warning", island=vehicle, error=str(exc))
+            self.reconnects += 1
+            self._drop(vehicle, client)
+            return
+        now_s = self.clock.now_s()
+        found = [s.latest["classification"] for s in states if "classification" in s.latest]
+        self.observer.observe(vehicle, now_s, found)
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                vehicle, now_s, pv = self._arrivals.get_nowait()
+            except queue.Empty:
+                return
+            self.observer.observe(vehicle, now_s, (pv,))
+
+    def run(self) -> dict[str, Any]:
+        """Watch until complete, timed out (mission time) or stopped; return the summary."""
+        reported = -1
+        while not self.stop.is_set():
+            for vehicle in self.islands:
+                self._poll(vehicle)
+            self._drain()
+            counts = self.observer.classified_counts()
+            if sum(counts.values()) != reported:
+                reported = sum(counts.values())
+                self.log("progress", now_s=round(self.clock.now_s(), 3), classified=counts)
+            if self.observer.complete or self.clock.now_s() > self.timeout_s:
+                break
+            self.stop.wait(self.poll_s)
+        self._drain()
+        return self.summary()
+
+    # ------------------------------------------------------------------ results
+    def _latest(self, vehicle: str, entity: str, prop: str) -> PropertyValue | None:
+        client = self._client(vehicle)
+        if client is None:
+            return None
+        try:
+            return client.latest(entity, prop)
+        except WorldModelError:
+            return None
+
+    def summary(self) -> dict[str, Any]:
+        """What the monitor saw, in the simulator's summary vocabulary where it can."""
+        specs = self.scenario.vehicles()
+        inspection = [s.vehicle for s in specs if s.role == INSPECTION_ROLE]
+        distances: dict[str, float | None] = {}
+        for spec in specs:
+            pv = self._latest(spec.vehicle, spec.entity, "distanceTravelled_m")
+            distances[spec.vehicle] = round(float(pv.value), 3) if pv is not None \
+                and isinstance(pv.value, int | float) else None
+        inspected: dict[str, list[str]] = {}
+        for vehicle in inspection:
+            mine = []
+            for target in self.truth:
+                pv = self._latest(vehicle, target.entity, "classifiedBy")
+                if pv is not None and isinstance(pv.value, EntityRef) \
+                        and pv.value.id == f"vehicle/{vehicle}":
+                    mine.append(target.entity)
+            inspected[vehicle] = mine
+        assignees: dict[str, str] = {}
+        for target in self.truth:
+            task = "task/" + target.entity.split("/", 1)[1]
+            pv = self._latest(self.scenario.leader, task, "assignee")
+            if pv is not None and isinstance(pv.value, EntityRef):
+                assignees[target.entity] = pv.value.id.split("/", 1)[1]
+        known = [d for v, d in distances.items() if v in inspection and d is not None]
+        completed_at = self.observer.completed_at_s
+        return {
+            "method": self.scenario.method,
+            "targets": self.scenario.targets,
+            "completed": self.observer.complete,
+            "completion_time_s": None if completed_at is None else round(completed_at, 3),
+            "ended_at_s": round(self.clock.now_s(), 3),
+            "total_distance_m": round(sum(known), 3) if len(known) == len(inspection) else None,
+            "search_distance_m": distances.get(self.scenario.leader),
+            "distance_per_vehicle_m": distances,
+            "inspected_by_vehicle": inspected,
+            "assignees": assignees,
+            "classified_counts": self.observer.classified_counts(),
+            "knowledge_latency_s": self.observer.knowledge_latency_summary(),
+            "monitor_reconnects": self.reconnects,
+        }

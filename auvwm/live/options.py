@@ -1,0 +1,73 @@
+# Rule: the options every live daemon shares (its server, the team's mission clock, the
+# scenario and seed that rebuild the same ground truth everywhere), defined once.
+"""Shared command-line options of ``auvwm vehicle``, ``auvwm allocator``, ``auvwm monitor``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import TYPE_CHECKING
+
+from wm_client.clock import MissionClock
+
+if TYPE_CHECKING:  # the mission modules pull in numpy/scikit-learn: import them lazily
+    from channel_sim.scenario import Scenario
+
+
+def add_clock_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--mission-start`` and ``--time-scale`` (give every daemon of a team the same)."""
+    parser.add_argument("--mission-start", type=float, default=None, metavar="EPOCH",
+                        help="wall-clock epoch second of mission time 0 (default: now)")
+    parser.add_argument("--time-scale", type=float, default=1.0,
+                        help="mission seconds per wall second")
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_targets: bool) -> None:
+    """``--scenario``, ``--seed``, ``--method`` (and ``--targets``)."""
+    parser.add_argument("--scenario", default=None, metavar="FILE",
+                        help="scenario TOML (default: the packaged paper scenario)")
+    parser.add_argument("--seed", type=int, default=1, help="mission seed (ground truth)")
+    parser.add_argument("--method", default=None, choices=("efficient", "greedy", "improved"),
+                        help="allocation method (default: the scenario's)")
+    if with_targets:
+        parser.add_argument("--targets", type=int, default=None,
+                            help="number of targets (default: the scenario's)")
+
+
+def add_server_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--vehicle``, ``--connect``, ``--prefix``, ``--request-timeout-s``."""
+    parser.add_argument("--vehicle", required=True, help="this vehicle's id (e.g. iauv1)")
+    parser.add_argument("--connect", required=True, metavar="ENDPOINT",
+                        help="this vehicle's world-model server, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--prefix", default="auvwm", help="Zenoh key prefix")
+    parser.add_argument("--request-timeout-s", type=float, default=5.0,
+                        help="wall seconds to wait for one server reply")
+
+
+def mission_clock(args: argparse.Namespace) -> MissionClock:
+    """The team's clock from ``--mission-start`` and ``--time-scale``; ValueError if bad."""
+    scale = float(args.time_scale)
+    if not math.isfinite(scale) or scale <= 0:
+        raise ValueError(f"--time-scale must be a positive number, got {args.time_scale}")
+    start = args.mission_start
+    if start is not None and not math.isfinite(start):
+        raise ValueError(f"--mission-start must be a finite epoch second, got {start}")
+    return MissionClock(start, scale)
+
+
+def mission_scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario with ``--method``/``--targets`` applied as ``MissionConfig.resolved`` does.
+
+    (``channel_sim.mission_sim`` itself is not imported: it pulls in SciPy, which would
+    add a second to every vehicle's start-up.)
+    """
+    from channel_sim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    changes: dict[str, object] = {}
+    if args.method is not None:
+        changes["method"] = args.method
+    targets = getattr(args, "targets", None)
+    if targets is not None:
+        changes["targets"] = targets
+    return scenario.with_overrides(**changes) if changes else scenario
