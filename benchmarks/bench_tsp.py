@@ -12,6 +12,7 @@ Run from the repository root: ``.venv/bin/python -m benchmarks.bench_tsp [--quic
    on one shared world model): the paper's mission values (80 m square, 20 targets one
    per minute, 0.5 m/s, 150 s inspections, two vehicles starting at the centre, re-plan
    every 60 s): total distance over the offline optimum, and completion time.
+   ``improved+s`` passes the allocator ``service_m`` = 150 s * 0.5 m/s = 75 m.
 """
 
 from __future__ import annotations
@@ -106,16 +107,21 @@ def bench_offline(instances: int, n_targets: int) -> None:
 def bench_online(instances: int, n_targets: int) -> None:
     print(f"== online on a perfect link, paper values, {n_targets} targets, "
           f"{instances} sets ==")
-    print(f"  {'method':>9} {'distance m':>15} {'/ optimum':>13} {'time min':>12} "
+    print(f"  {'method':>10} {'distance m':>15} {'/ optimum':>13} {'time min':>12} "
           f"{'wall s':>7}")
-    for method in ("efficient", "greedy", "improved"):
+    service_m = 150.0 * 0.5  # inspection duration times speed
+    variants = [("efficient", {}), ("greedy", {}), ("improved", {}),
+                ("improved+s", {"service_m": service_m})]
+    for label, options in variants:
+        method = label.split("+")[0]
         dist, ratio, minutes = [], [], []
         t0 = time.perf_counter()
         for k in range(instances):
             rng = random.Random(k)
             targets = _uniform(rng, n_targets, 80.0)
             starts: list[P3] = [(38.0, 40.0, 10.0), (42.0, 40.0, 10.0)]
-            res = run_closed_loop(method, targets, starts, seed=k)
+            res = run_closed_loop(method, targets, starts, seed=k,  # type: ignore[arg-type]
+                                  allocator_options=options)
             if not res.completed:
                 print(f"  {method}: set {k} did not complete")
                 continue
@@ -124,7 +130,7 @@ def bench_online(instances: int, n_targets: int) -> None:
             ratio.append(res.total_distance_m / opt)
             minutes.append(res.completion_s / 60.0)
         wall = time.perf_counter() - t0
-        print(f"  {method:>9} {statistics.mean(dist):>8.1f} ± {statistics.stdev(dist):>5.1f} "
+        print(f"  {label:>10} {statistics.mean(dist):>8.1f} ± {statistics.stdev(dist):>5.1f} "
               f"{statistics.mean(ratio):>6.3f} ± {statistics.stdev(ratio):.3f} "
               f"{statistics.mean(minutes):>5.2f} ± {statistics.stdev(minutes):.2f} {wall:>7.1f}")
 

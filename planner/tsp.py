@@ -29,6 +29,8 @@ EXACT_MAX_TARGETS = 8
 HELD_KARP_MAX_TARGETS = 16
 """The largest instance the exact solver accepts (its table has 2^n * n cells)."""
 DEFAULT_SA_ITERATIONS = 10_000
+_T_START_FRAC = 0.3  # start temperature, as a fraction of the initial mean edge
+_T_END_FRAC = 0.03  # end temperature, likewise
 
 
 def distance_m(a: Sequence[float], b: Sequence[float]) -> float:
@@ -184,8 +186,8 @@ def anneal_open_path(start: Sequence[float], points: Sequence[Sequence[float]],
     cost = sum(d[a][b] for a, b in itertools.pairwise(nodes))
     best_nodes, best_cost = list(nodes), cost
     mean_edge = cost / n if cost > 0 else 1.0
-    temp_start = 0.5 * mean_edge
-    temp_end = 1e-4 * mean_edge
+    temp_start = _T_START_FRAC * mean_edge
+    temp_end = _T_END_FRAC * mean_edge
     cooling = (temp_end / temp_start) ** (1.0 / max(iterations, 1))
     temp = temp_start
     last = n  # index of the last node in ``nodes``
@@ -211,8 +213,28 @@ def anneal_open_path(start: Sequence[float], points: Sequence[Sequence[float]],
                 best_cost = cost
                 best_nodes = list(nodes)
         temp *= cooling
+    _two_opt_descent(best_nodes, d)
     best_order = [node - 1 for node in best_nodes[1:]]
     return best_order, path_cost_m(start, points, best_order)
+
+
+def _two_opt_descent(nodes: list[int], d: list[list[float]]) -> None:
+    """Apply improving 2-opt moves to the open path ``nodes`` (node 0 fixed) until none."""
+    last = len(nodes) - 1
+    improved = True
+    while improved:
+        improved = False
+        for i in range(1, last):
+            for j in range(i + 1, last + 1):
+                a, b, c = nodes[i - 1], nodes[i], nodes[j]
+                if j < last:
+                    e = nodes[j + 1]
+                    delta = d[a][c] + d[b][e] - d[a][b] - d[c][e]
+                else:
+                    delta = d[a][c] - d[a][b]
+                if delta < -1e-9:
+                    nodes[i:j + 1] = nodes[i:j + 1][::-1]
+                    improved = True
 
 
 def order_targets(start: Sequence[float], points: Sequence[Sequence[float]],

@@ -81,9 +81,20 @@ def test_order_targets_uses_exact_up_to_eight() -> None:
     assert order_targets(start, pts, random.Random(0), iterations=0) == \
         exact_open_path(start, pts)[0]
     nine = _points(rng, 9)
-    # with zero iterations the annealer returns its nearest-neighbour start
-    assert order_targets(start, nine, random.Random(0), iterations=0) == \
-        nearest_neighbour_order(start, nine)
+    annealed = anneal_open_path(start, nine, random.Random(0), iterations=0)[0]
+    assert order_targets(start, nine, random.Random(0), iterations=0) == annealed
+    assert order_targets(start, nine, random.Random(0), exact_max_targets=9) == \
+        exact_open_path(start, nine)[0]
+
+
+def test_annealing_without_iterations_is_nearest_neighbour_then_two_opt() -> None:
+    # on a line the nearest-neighbour path from the middle zig-zags; 2-opt fixes it
+    pts = [(1.0, 0.0), (-2.0, 0.0), (4.5, 0.0), (-10.0, 0.0)]
+    assert nearest_neighbour_order((0.0, 0.0), pts) == [0, 1, 2, 3]  # 25 m
+    order, cost = anneal_open_path((0.0, 0.0), pts, random.Random(0), iterations=0)
+    assert order == [0, 2, 1, 3]
+    assert cost == pytest.approx(19.0)
+    assert cost == pytest.approx(exact_open_path((0.0, 0.0), pts)[1])
 
 
 def test_costs_and_helpers() -> None:
