@@ -136,19 +136,17 @@ class SimTeam:
         self._clients: dict[str, LocalClient] = {}
         self._collecting: list[PropertyValue] | None = None
         self._muted: set[str] = set()
-        roster = sorted(self.vehicles)
+        self._team_key = team_key
+        self._roster = sorted(self.vehicles)
+        self._interests: dict[str, list[Interest]] = {}
         for v in self.vehicles:
-            store = MemoryStore()
-            sync = SyncCore(v, team_key, class_of=store.entity_class, roster=roster,
-                            rng=random.Random(master.getrandbits(64)))
-            service = WorldModelService(v, store, clock=self.clock, sync=sync)
-            service.subscribe(self._collect)
-            self._stores[v] = store
-            self._services[v] = service
-            self._clients[v] = LocalClient(service)
+            self._build(v, MemoryStore(), random.Random(master.getrandbits(64)))
+        self._restart_rng = random.Random(master.getrandbits(64))
+        self.restarts: dict[str, int] = {v: 0 for v in self.vehicles}
         if interests_by_vehicle:
             for v, interests in interests_by_vehicle.items():
                 self.service(v).declare_interest(list(interests))
+                self._interests[v] = list(interests)
         self._slot_handles: dict[str, EventHandle] = {}
         for v in self.vehicles:
             self._schedule_slot(v, self.tdma.next_slot_start_s(v, start_s))
@@ -199,6 +197,26 @@ class SimTeam:
         """Call ``observer(event)`` after each packet copy is handed to a receiver."""
         self._observers.append(observer)
 
+    def restart(self, vehicle: str, interests: Sequence[Interest] | None = None,
+                ) -> WorldModelService:
+        """Crash and restart ``vehicle``'s server now, keeping its store.
+
+        A new SyncCore and WorldModelService are built over the same store (the service
+        resumes its sequence numbers and tells the new core everything stored); the
+        interests given at construction (or ``interests``) are declared again. Packets in
+        flight to it still arrive, at the new service. Clients and subscriptions taken from
+        the old service keep pointing at it: take new ones from :meth:`client` /
+        :meth:`service` (the returned service).
+        """
+        store = self.store(vehicle)
+        if interests is not None:
+            self._interests[vehicle] = list(interests)
+        service = self._build(vehicle, store, random.Random(self._restart_rng.getrandbits(64)))
+        if self._interests.get(vehicle):
+            service.declare_interest(self._interests[vehicle])
+        self.restarts[vehicle] += 1
+        return service
+
     # --- faults and partitions -----------------------------------------------------------
     def partition(self, vehicle: str) -> None:
         """Cut ``vehicle`` off from every other vehicle, both ways."""
@@ -243,6 +261,16 @@ class SimTeam:
         }
 
     # --- internals -----------------------------------------------------------------------
+    def _build(self, vehicle: str, store: MemoryStore, rng: random.Random) -> WorldModelService:
+        sync = SyncCore(vehicle, self._team_key, class_of=store.entity_class,
+                        roster=self._roster, rng=rng)
+        service = WorldModelService(vehicle, store, clock=self.clock, sync=sync)
+        service.subscribe(self._collect)
+        self._stores[vehicle] = store
+        self._services[vehicle] = service
+        self._clients[vehicle] = LocalClient(service)
+        return service
+
     def _collect(self, pv: PropertyValue) -> None:
         if self._collecting is not None:
             self._collecting.append(pv)
