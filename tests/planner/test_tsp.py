@@ -92,7 +92,7 @@ def test_annealing_without_iterations_is_nearest_neighbour_then_two_opt() -> Non
     pts = [(1.0, 0.0), (-2.0, 0.0), (4.5, 0.0), (-10.0, 0.0)]
     assert nearest_neighbour_order((0.0, 0.0), pts) == [0, 1, 2, 3]  # 25 m
     order, cost = anneal_open_path((0.0, 0.0), pts, random.Random(0), iterations=0)
-    assert order == [0, 2, 1, 3]
+    assert order in ([0, 2, 1, 3], [2, 0, 1, 3])  # both 19 m, the optimum
     assert cost == pytest.approx(19.0)
     assert cost == pytest.approx(exact_open_path((0.0, 0.0), pts)[1])
 
