@@ -33,16 +33,20 @@ def pv(entity, prop, value, t_s, source="sauv1", seq=1):
 
 
 def handshake(sender: SyncCore, receivers: list[SyncCore], now_s: float = 0.0) -> float:
-    """Let every core announce its interests and confirm the others'; return the time."""
+    """Exchange packets losslessly until every core is quiet; return the time."""
     everyone = [sender, *receivers]
-    for _ in range(2):
+    for _ in range(20):
+        quiet = True
         for c in everyone:
             data = c.packet_to_send(now_s, 512)
             now_s += 1.0
             for other in everyone:
                 if other is not c and data is not None:
+                    quiet = False
                     other.receive_packet(data, now_s)
-    return now_s
+        if quiet:
+            return now_s
+    raise AssertionError("cores never went quiet")
 
 
 def test_sync_modules_import_no_io_and_use_no_global_random():
@@ -219,3 +223,15 @@ def test_core_packets_never_exceed_max_bytes(limits, count):
         now_s += 10.0
         data = a.packet_to_send(now_s, limit)
         assert data is None or len(data) <= limit
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(0, 9), min_size=1, max_size=40))
+def test_every_packet_is_accepted_once_whatever_the_delivery_order(order):
+    a, b = core("sauv1", heartbeat_s=1.0), core("iauv1")
+    packets = [a.packet_to_send(float(t), 512) for t in range(10)]
+    for i in order:
+        b.receive_packet(packets[i] or b"", 20.0)
+    stats = b.stats()
+    assert stats["packets_received"] == len(set(order))
+    assert stats["dropped"].get("replay", 0) == len(order) - len(set(order))

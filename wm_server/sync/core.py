@@ -41,8 +41,11 @@ class SyncCore:
     between our packets; a packet not reported on by a peer within ``rto_s`` counts as lost
     for it; a packet whose base time is further than ``max_packet_age_s`` from ``now_s``
     is dropped as stale (None disables the check). ``redundant_fill`` re-sends values still
-    in flight in the space a packet has left. ``rng`` is accepted for drivers that want
-    randomised behaviour; the core itself is deterministic.
+    in flight in the space a packet has left. After a packet that carried values or new
+    interests, we keep sending packets carrying the acknowledgement, even with nothing else
+    to say, until the peer reports having heard one of them (at most ``ack_repeats``).
+    ``rng`` is accepted for drivers that want randomised behaviour; the core itself is
+    deterministic.
     """
 
     def __init__(
@@ -54,9 +57,10 @@ class SyncCore:
         roster: Sequence[str] | None = None,
         rng: random.Random | None = None,
         heartbeat_s: float = 30.0,
-        rto_s: float = 60.0,
+        rto_s: float = 300.0,
         max_packet_age_s: float | None = 300.0,
         redundant_fill: bool = True,
+        ack_repeats: int = 6,
     ) -> None:
         self._vehicle = vehicle
         self._key = check_team_key(team_key)
@@ -69,6 +73,7 @@ class SyncCore:
         self.rto_s = rto_s
         self.max_packet_age_s = max_packet_age_s
         self.redundant_fill = redundant_fill
+        self.ack_repeats = max(1, ack_repeats)
         self._index = SendIndex(vehicle)
         self._known: set[FactId] = set()
         self._classes: dict[str, str] = {}
@@ -232,16 +237,19 @@ class SyncCore:
             peer.interests = packet.interests
             peer.interest_hash = interest_hash(packet.interests)
             self._rebuild_want(peer)
-            peer.owes_ack = True
+            new_interests = True
+        else:
+            new_interests = False
         mine = [a for a in packet.acks if a.peer == self._vehicle]
         peer.confirms_my_interests = bool(mine) and mine[0].interest_hash == self._interest_hash
         if mine:
+            peer.heard_our(mine[0].highest_seq)
             self._counts["packets_lost_reported"] += self._sent.on_ack(peer, mine[0])
+        if new_interests or packet.values:
+            peer.ack_owed(self.ack_repeats)
         return self._take_values(packet, peer)
 
     def _take_values(self, packet: Packet, peer: PeerState) -> list[PropertyValue]:
-        if packet.values:
-            peer.owes_ack = True
         change = IndexChange()
         fresh: list[PropertyValue] = []
         for item in packet.values:
@@ -344,17 +352,23 @@ class SyncCore:
         ]
 
     def _fill(self, builder: PacketBuilder) -> None:
-        fresh: set[FactId] = set()
-        again: dict[FactId, int] = {}
+        # Fresh values first (by priority, then wanted by the most peers, then oldest);
+        # then, in the space left, values still in flight (to the most peers, sent longest
+        # ago first): a free second chance on a lossy link.
+        fresh: dict[FactId, int] = {}
+        again: dict[FactId, tuple[int, int]] = {}
         for peer in self._peers.values():
-            fresh |= peer.pending()
+            for fact in peer.pending():
+                fresh[fact] = fresh.get(fact, 0) + 1
             for fact, seq in peer.inflight.items():
-                again[fact] = min(seq, again.get(fact, seq))
+                count, oldest = again.get(fact, (0, seq))
+                again[fact] = (count + 1, min(seq, oldest))
         candidates = self._index.candidates
-        order = sorted(fresh, key=lambda f: (self._priority(candidates[f]), f[1]))
+        order = sorted(fresh, key=lambda f: (self._priority(candidates[f]), -fresh[f], f[1]))
         self._add_all(builder, order, resend=False)
         if self.redundant_fill:
-            rest = sorted(set(again) - fresh, key=lambda f: (again[f], f[1]))
+            rest = sorted(set(again) - set(fresh),
+                          key=lambda f: (-again[f][0], again[f][1], f[1]))
             self._add_all(builder, rest, resend=True)
 
     def _add_all(self, builder: PacketBuilder, facts: list[FactId], *, resend: bool) -> None:
@@ -386,6 +400,6 @@ class SyncCore:
         self._last_sent_s = now_s
         if builder.ack_count:
             for peer in self._peers.values():
-                peer.owes_ack = False
+                peer.ack_sent(seq)
         facts = tuple(v.fact_id for v in builder.values)
         self._sent.record(seq, now_s, facts, self._peers.values())

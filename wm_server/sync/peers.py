@@ -31,6 +31,28 @@ class PeerState:
     inflight: dict[FactId, int] = field(default_factory=dict)
     confirms_my_interests: bool = False
     owes_ack: bool = False
+    ack_carried_from: int | None = None  # our first packet seq carrying the owed ack
+    ack_sends_left: int = 0
+
+    def ack_owed(self, repeats: int) -> None:
+        """The peer sent something that needs acknowledging: carry acks until it has heard."""
+        self.owes_ack = True
+        self.ack_carried_from = None
+        self.ack_sends_left = repeats
+
+    def ack_sent(self, seq: int) -> None:
+        """Our packet ``seq`` carried an ack for this peer."""
+        if self.owes_ack:
+            if self.ack_carried_from is None:
+                self.ack_carried_from = seq
+            self.ack_sends_left -= 1
+            if self.ack_sends_left <= 0:
+                self.owes_ack = False
+
+    def heard_our(self, highest_seq: int) -> None:
+        """The peer reports having heard our packets up to ``highest_seq``."""
+        if self.ack_carried_from is not None and highest_seq >= self.ack_carried_from:
+            self.owes_ack = False
 
     def wants(self, entity: str, entity_class: str | None, prop: str) -> bool:
         """True if the peer's interests (as we hold them) match this value."""

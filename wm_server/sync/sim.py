@@ -32,10 +32,12 @@ class Replica:
     store: dict[FactId, PropertyValue] = field(default_factory=dict)
     classes: dict[str, str] = field(default_factory=dict)
     last_seq: int = 0
+    arrived_s: dict[FactId, float] = field(default_factory=dict)
 
-    def keep(self, values: Sequence[PropertyValue]) -> None:
-        """Store values (idempotent) and learn classes from ``type`` values."""
+    def keep(self, values: Sequence[PropertyValue], now_s: float) -> None:
+        """Store values (idempotent), note when each first arrived, learn classes."""
         for value in values:
+            self.arrived_s.setdefault(value.fact_id, now_s)
             self.store[value.fact_id] = value
             if value.prop == "type" and isinstance(value.value, str):
                 self.classes[value.entity] = value.value
@@ -113,6 +115,7 @@ class LossyTeam:
         holder["r"] = replica
         if old is not None:
             replica.store, replica.classes, replica.last_seq = old.store, old.classes, old.last_seq
+            replica.arrived_s = old.arrived_s
             replica.interests = old.interests
             core.set_local_interests(old.interests, self.now_s)
             core.on_stored(list(old.store.values()), self.now_s)
@@ -129,7 +132,7 @@ class LossyTeam:
         replica = self.replicas[vehicle]
         replica.last_seq += 1
         pv = PropertyValue(entity, prop, value, self.now_s, vehicle, replica.last_seq)
-        replica.keep([pv])
+        replica.keep([pv], self.now_s)
         replica.core.on_stored([pv], self.now_s)
         return pv
 
@@ -143,7 +146,7 @@ class LossyTeam:
             self.now_s = max(self.now_s, item.at_s)
             replica = self.replicas[item.dst]
             values = replica.core.receive_packet(item.data, self.now_s)
-            replica.keep(values)
+            replica.keep(values, self.now_s)
             replica.core.on_stored(values, self.now_s)
 
     def _broadcast(self, src: str, data: bytes) -> None:

@@ -1,0 +1,227 @@
+# Rule: a benchmark, not a test: it measures the link codec and the sync core and prints
+# the figures; it asserts nothing. Deterministic (seeded); virtual time only.
+"""Link codec and sync core figures.
+
+1. Position updates (entity, 3-D position, timestamp) per 512-byte packet, tag, header
+   and two peers' acknowledgements included, as SyncCore.packet_to_send builds them.
+2. Link bytes per PropertyValue for a mixed mission workload, against the same values as
+   N-Triples text (the store's RDF mapping, ``wm_server.store.rdf_mapping.pv_quads``).
+3. Time for 100 RELIABLE values written on sauv1 to reach both iauv1 and iauv2 with the
+   pure LossyTeam harness (3 vehicles, 10 s TDMA cycle, 2 s travel, 512 B), at packet
+   error rates 0..0.8, 20 seeds, next to an ideal: a genie sender on the same schedule
+   that knows instantly which receiver got each packet and fills each of its packets with
+   the values missing at the most receivers (same values per packet as the real codec).
+
+Run: ``.venv/bin/python benchmarks/bench_codec.py [--seeds 20]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import statistics
+
+from wm_client.interest import Interest
+from wm_client.model import EntityRef, PropertyValue
+from wm_server.store.rdf_mapping import pv_quads
+from wm_server.sync.codec import decode_packet
+from wm_server.sync.core import SyncCore
+from wm_server.sync.sim import LossyTeam
+
+KEY = bytes(range(32))
+TEAM = ("iauv1", "iauv2", "sauv1")
+CYCLE_S = 10.0
+LATENCY_S = 2.0
+
+
+def cores(now_s: float) -> tuple[SyncCore, list[SyncCore]]:
+    """sauv1 and two peers that want everything, interests and acks exchanged."""
+    sender = SyncCore("sauv1", KEY, class_of=lambda e: "Target" if e.startswith("target/")
+                      else None, roster=TEAM)
+    peers = [SyncCore(v, KEY, class_of=lambda e: None, roster=TEAM) for v in TEAM[:2]]
+    for p in peers:
+        p.set_local_interests([Interest()], now_s)
+    everyone = [sender, *peers]
+    for _ in range(2):
+        for c in everyone:
+            data = c.packet_to_send(now_s, 512)
+            for other in everyone:
+                if other is not c and data is not None:
+                    other.receive_packet(data, now_s + LATENCY_S)
+            now_s += CYCLE_S / 3
+    return sender, peers
+
+
+def drain(sender: SyncCore, peers: list[SyncCore], now_s: float) -> list[bytes]:
+    """Lossless exchange until sender has nothing left: sender's packets that carried data."""
+    out: list[bytes] = []
+    for _ in range(1000):
+        data = sender.packet_to_send(now_s, 512)
+        if data is None or not decode_packet(data, KEY, TEAM).values:
+            return out
+        out.append(data)
+        for p in peers:
+            p.receive_packet(data, now_s + LATENCY_S)
+        for p in peers:
+            reply = p.packet_to_send(now_s + 3.0, 512)
+            if reply is not None:
+                sender.receive_packet(reply, now_s + 5.0)
+        now_s += CYCLE_S
+    return out
+
+
+def positions_per_packet(seed: int, spread_s: float, n_entities: int) -> tuple[int, int]:
+    """Position updates SyncCore puts in one 512-byte packet, and that packet's size."""
+    rng = random.Random(seed)
+    now_s = 1800.0
+    sender, _ = cores(now_s)
+    now_s += 20.0
+    values = [
+        PropertyValue(f"target/{i}", "position",
+                      (round(rng.uniform(0, 120), 2), round(rng.uniform(0, 120), 2),
+                       round(rng.uniform(0, 40), 2)),
+                      now_s - rng.uniform(0, spread_s), "sauv1", 1000 + i)
+        for i in range(1, n_entities + 1)
+    ]
+    sender.on_stored(values, now_s)
+    data = sender.packet_to_send(now_s, 512)
+    assert data is not None
+    return len(decode_packet(data, KEY, TEAM).values), len(data)
+
+
+def mission_workload(rng: random.Random, n_targets: int = 20) -> list[PropertyValue]:
+    """A mission's worth of knowledge written by sauv1."""
+    out: list[PropertyValue] = []
+    t_s = 100.0
+
+    def add(entity: str, prop: str, value: object) -> None:
+        nonlocal t_s
+        t_s += rng.uniform(0.0, 3.0)
+        out.append(PropertyValue(entity, prop, value, round(t_s, 2), "sauv1",  # type: ignore[arg-type]
+                                 len(out) + 1))
+
+    for i in range(1, n_targets + 1):
+        target, task = f"target/{i}", f"task/{i}"
+        add(target, "type", "Target")
+        add(target, "targetPosition", (round(rng.uniform(0, 120), 2),
+                                       round(rng.uniform(0, 120), 2), 20.0))
+        add(target, "detectedBy", EntityRef("vehicle/sauv1"))
+        add(task, "type", "InspectionTask")
+        add(task, "target", EntityRef(target))
+        add(task, "assignee", EntityRef(f"vehicle/iauv{1 + i % 2}"))
+        add(task, "taskState", "assigned")
+        add(target, "classification", rng.choice(["artefact", "natural", "debris"]))
+        add(target, "classifiedBy", EntityRef(f"vehicle/iauv{1 + i % 2}"))
+        add("vehicle/sauv1", "position", (round(rng.uniform(0, 120), 2),
+                                          round(rng.uniform(0, 120), 2), 5.0))
+    return out
+
+
+def ntriples_bytes(values: list[PropertyValue]) -> int:
+    """Size of the values as N-Triples text (the store's RDF form of each PropertyValue)."""
+    lines = [f"{q.subject} {q.predicate} {q.object} .\n" for v in values for q in pv_quads(v)]
+    return sum(len(line.encode()) for line in lines)
+
+
+def ideal_time_s(rng: random.Random, per: float, n: int, per_packet: int, first_s: float) -> float:
+    """Genie sender: instant exact feedback, each packet the values missing most widely."""
+    missing = [set(range(n)), set(range(n))]
+    slot_s = first_s
+    while True:
+        ranked = sorted(range(n), key=lambda i: -sum(i in m for m in missing))
+        chosen = [i for i in ranked if any(i in m for m in missing)][:per_packet]
+        for m in missing:
+            if rng.random() >= per:
+                m.difference_update(chosen)
+        if not any(missing):
+            return slot_s + LATENCY_S
+        slot_s += CYCLE_S
+
+
+def reliable_value(i: int) -> tuple[str, str, tuple[float, float, float]]:
+    """The i-th of the 100 RELIABLE values of experiment 3."""
+    return f"target/{i}", "targetPosition", (i * 1.25, 100.0 - i, 20.0)
+
+
+def reliable_per_packet() -> int:
+    """How many of experiment 3's values SyncCore puts in one 512-byte packet."""
+    sender, _ = cores(60.0)
+    values = [PropertyValue(*reliable_value(i), 70.0, "sauv1", i) for i in range(1, 101)]
+    sender.on_stored(values, 71.0)
+    data = sender.packet_to_send(71.0, 512)
+    assert data is not None
+    return len(decode_packet(data, KEY, TEAM).values)
+
+
+def time_to_reach(seed: int, per: float, n: int = 100) -> tuple[float, float, int]:
+    """Real core: seconds from the write to both receivers holding all n values."""
+    team = LossyTeam(TEAM, KEY, per=per, rng=random.Random(seed), slot_s=CYCLE_S / 3)
+    wanted = [Interest(None, ("targetPosition",))]
+    for v in TEAM[:2]:
+        team.set_interests(v, wanted)
+    team.run_for(60.0 + random.Random(seed).uniform(0, CYCLE_S))
+    write_s = team.now_s
+    facts = [team.write("sauv1", *reliable_value(i)).fact_id for i in range(1, n + 1)]
+
+    def done() -> bool:
+        return all(f in team.replicas[v].store for v in TEAM[:2] for f in facts)
+
+    team.run_until(done, 100_000.0)
+    arrived = max(team.replicas[v].arrived_s[f] for v in TEAM[:2] for f in facts)
+    # the sender's first slot after the write (slot index 2 of each cycle)
+    k = math.ceil((write_s - 2 * CYCLE_S / 3) / CYCLE_S - 1e-9)
+    first_slot_s = k * CYCLE_S + 2 * CYCLE_S / 3 - write_s
+    stats = team.replicas["sauv1"].core.stats()
+    return arrived - write_s, first_slot_s, stats["values_sent"] + stats["values_resent"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=20)
+    args = parser.parse_args()
+
+    print("1. position updates per 512-byte packet (tag, header, 2 peers' acks included)")
+    for spread_s, n_entities, label in ((0.0, 200, "written together, target/1..200"),
+                                        (10.0, 200, "written over 10 s, target/1..200"),
+                                        (10.0, 15, "written over 10 s, target/1..15")):
+        got = [positions_per_packet(s, spread_s, n_entities) for s in range(args.seeds)]
+        counts = [c for c, _ in got]
+        print(f"   {label:34s}: {statistics.mean(counts):5.1f} per packet "
+              f"(min {min(counts)}, max {max(counts)}), packet {max(b for _, b in got)} B")
+
+    print("2. bytes per PropertyValue, mixed mission workload (20 targets, 200 values)")
+    values = mission_workload(random.Random(1))
+    sender, peers = cores(50.0)
+    sender.on_stored(values, 200.0)
+    packets = drain(sender, peers, 200.0)
+    link = sum(len(p) for p in packets)
+    sent = sum(len(decode_packet(p, KEY, TEAM).values) for p in packets)
+    on_link = [pv for p in packets for pv in (c.value for c in decode_packet(p, KEY, TEAM).values)]
+    originals = {v.fact_id: v for v in values}
+    text = ntriples_bytes([originals[v.fact_id] for v in on_link])
+    print(f"   {len(values)} values written, {sent} sent (superseded LATEST values are not)")
+    print(f"   link: {link} B in {len(packets)} packets = {link / sent:.1f} B/value "
+          f"(headers, acks and tags included)")
+    print(f"   N-Triples of the same {sent} values: {text} B = {text / sent:.1f} B/value; "
+          f"ratio {text / link:.0f}:1")
+
+    print(f"3. 100 RELIABLE values sauv1 -> iauv1 and iauv2, {args.seeds} seeds "
+          f"(10 s cycle, 2 s travel)")
+    per_packet = reliable_per_packet()
+    print(f"   the codec fits {per_packet} of these values in one packet; no loss needs "
+          f"{math.ceil(100 / per_packet)} sender slots")
+    for per in (0.0, 0.2, 0.4, 0.6, 0.8):
+        runs = [time_to_reach(seed, per) for seed in range(args.seeds)]
+        real = [r[0] for r in runs]
+        rng = random.Random(1234)
+        ideal = [ideal_time_s(rng, per, 100, per_packet, runs[i % len(runs)][1])
+                 for i in range(2000)]
+        print(f"   PER {per:.1f}: core {statistics.mean(real):6.1f} s "
+              f"(sd {statistics.pstdev(real):5.1f}, max {max(real):6.1f}); "
+              f"ideal {statistics.mean(ideal):6.1f} s; "
+              f"values put on the link {statistics.mean(r[2] for r in runs):6.1f}")
+
+
+if __name__ == "__main__":
+    main()
