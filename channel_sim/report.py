@@ -68,6 +68,17 @@ def judge_claims(groups: Sequence[GroupStats]) -> list[Claim]:
             f"|mean time efficient - greedy| / greedy <= {TIME_TOLERANCE:.0%}",
             rel <= TIME_TOLERANCE,
             f"{eff2.time_min.mean:.2f} vs {gr2.time_min.mean:.2f} min ({rel:.1%})"))
+    imp2 = _group(groups, 2, "improved")
+    if eff2 and imp2 and eff2.distance_m.n and imp2.distance_m.n:
+        rel = (imp2.time_min.mean - eff2.time_min.mean) / eff2.time_min.mean
+        claims.append(Claim(
+            "Beyond the paper: improved travels less than efficient in about the same time "
+            "(20 targets).",
+            f"mean distance improved < efficient, and mean time at most {TIME_TOLERANCE:.0%} "
+            "longer",
+            imp2.distance_m.mean < eff2.distance_m.mean and rel <= TIME_TOLERANCE,
+            f"{imp2.distance_m.mean:.1f} m vs {eff2.distance_m.mean:.1f} m; "
+            f"{imp2.time_min.mean:.2f} vs {eff2.time_min.mean:.2f} min ({rel:+.1%})"))
     pers = sorted({g.per for g in groups if g.experiment == 1})
     worst = 0.0
     for per in pers:

@@ -92,6 +92,14 @@ class Scenario:
                                     (east + offset_m, north, depth), self.inspection_speed_mps))
         return tuple(team)
 
+    def vehicle(self, vehicle: str) -> VehicleSpec:
+        """The spec of one team member by id (what a live vehicle daemon runs)."""
+        for spec in self.vehicles():
+            if spec.vehicle == vehicle:
+                return spec
+        known = ", ".join(v.vehicle for v in self.vehicles())
+        raise ScenarioError(f"vehicle {vehicle!r} is not in the scenario's team ({known})")
+
     @property
     def leader(self) -> str:
         """The leader's vehicle id (the search vehicle, as in the paper)."""

@@ -44,6 +44,9 @@ def test_any_number_of_inspection_vehicles():
     easts = [v.start_m[0] for v in team[1:]]
     assert easts == sorted(easts) and len(set(easts)) == 5
     assert sum(easts) / 5 == pytest.approx(s.inspection_start_m[0])
+    assert s.vehicle("iauv4") == team[4]
+    with pytest.raises(ScenarioError, match="not in the scenario's team"):
+        s.vehicle("iauv9")
 
 
 def test_targets_are_seeded_inside_the_area_with_a_true_class():
