@@ -49,14 +49,15 @@ def test_unknown_role_is_refused() -> None:
 def test_planner_imports_no_io_modules() -> None:
     """Import every planner module in a fresh interpreter and list what it loaded.
 
-    scikit-learn loads asyncio, socket and threading for its own worker pools, so the
-    numeric libraries are imported first as the baseline: the planner itself must add
-    none of the forbidden modules, and zenoh and the RDF libraries must never load.
+    scipy loads socket and threading for its own worker pools, so the numeric
+    libraries are imported first as the baseline: the planner itself must add none of
+    the forbidden modules (nor scikit-learn, which would load asyncio), and zenoh and
+    the RDF libraries must never load.
     """
     modules = sorted(p.stem for p in PLANNER.glob("*.py") if p.stem != "__init__")
     code = (
         "import sys, json\n"
-        "import numpy, scipy.optimize, sklearn.cluster, elkai\n"
+        "import numpy, scipy.optimize, elkai\n"
         "before = set(sys.modules)\n"
         f"for m in {modules!r}: __import__('planner.' + m)\n"
         "print(json.dumps({'added': sorted(set(sys.modules) - before),\n"
@@ -66,7 +67,7 @@ def test_planner_imports_no_io_modules() -> None:
                          check=True, cwd=PLANNER.parent)
     loaded = json.loads(out.stdout)
     assert "planner.executor" in loaded["added"]
-    assert [m for m in loaded["added"] if m.split(".")[0] in FORBIDDEN] == []
+    assert [m for m in loaded["added"] if m.split(".")[0] in (*FORBIDDEN, "sklearn")] == []
     never = ("zenoh", "rdflib", "pyoxigraph")
     assert [m for m in loaded["all"] if m.split(".")[0] in never] == []
 
