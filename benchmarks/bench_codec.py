@@ -167,11 +167,9 @@ def time_to_reach(seed: int, per: float, n: int = 100) -> tuple[float, float, in
     def done() -> bool:
         return all(f in team.replicas[v].store for v in TEAM[:2] for f in facts)
 
+    first_slot_s = team.next_slot_s("sauv1") - write_s
     team.run_until(done, 100_000.0)
     arrived = max(team.replicas[v].arrived_s[f] for v in TEAM[:2] for f in facts)
-    # the sender's first slot after the write (slot index 2 of each cycle)
-    k = math.ceil((write_s - 2 * CYCLE_S / 3) / CYCLE_S - 1e-9)
-    first_slot_s = k * CYCLE_S + 2 * CYCLE_S / 3 - write_s
     stats = team.replicas["sauv1"].core.stats()
     return arrived - write_s, first_slot_s, stats["values_sent"] + stats["values_resent"]
 
@@ -184,7 +182,7 @@ def main() -> None:
     print("1. position updates per 512-byte packet (tag, header, 2 peers' acks included)")
     for spread_s, n_entities, label in ((0.0, 200, "written together, target/1..200"),
                                         (10.0, 200, "written over 10 s, target/1..200"),
-                                        (10.0, 15, "written over 10 s, target/1..15")):
+                                        (60.0, 1000, "written over 60 s, target/1..1000")):
         got = [positions_per_packet(s, spread_s, n_entities) for s in range(args.seeds)]
         counts = [c for c, _ in got]
         print(f"   {label:34s}: {statistics.mean(counts):5.1f} per packet "

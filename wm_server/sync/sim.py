@@ -166,6 +166,13 @@ class LossyTeam:
                 self._order += 1
                 heapq.heappush(self._queue, _Delivery(at_s, self._order, dst, packet))
 
+    def next_slot_s(self, vehicle: str) -> float:
+        """Start time of ``vehicle``'s next slot that has not run yet."""
+        slot = self._slot
+        while self.vehicles[slot % len(self.vehicles)] != vehicle:
+            slot += 1
+        return slot * self.slot_s
+
     def step(self) -> None:
         """Run the next TDMA slot (deliveries due before it first)."""
         t_s = self._slot * self.slot_s
