@@ -104,6 +104,10 @@ def child_build(kind: str, total: int, data_dir: str, load_batch: int) -> dict[s
     out = {"kind": kind, "values": total, "load_s": load_s, "load_pv_per_s": total / load_s}
     out.update(measure_reads(store, total))
     out["rss_mb"] = rss_mb()
+    started = time.perf_counter()
+    out.update(measure_sparql(store, total))
+    out["first_sparql_s"] = time.perf_counter() - started  # memory: builds the RDF mirror
+    out["rss_after_sparql_mb"] = rss_mb()
     out["size_mb"] = store.size_bytes() / 1e6
     store.close()
     return out
@@ -120,6 +124,7 @@ def child_reopen(data_dir: str, total: int) -> dict[str, Any]:
     out["count"] = store.count()
     out["count_first_call_s"] = time.perf_counter() - started
     out.update(measure_reads(store, total))
+    out.update(measure_sparql(store, total))
     out["rss_after_reads_mb"] = rss_mb()
     store.close()
     return out
@@ -142,17 +147,24 @@ def measure_reads(store: WorldStore, total: int) -> dict[str, Any]:
         got = store.history(entity, prop, 10.0, 19.0)
         history.append(time.perf_counter() - t0)
         assert len(got) == 10, len(got)
+    return {"latest_median_us": median_us(latest),
+            "history_10_of_100_median_us": median_us(history)}
+
+
+def measure_sparql(store: WorldStore, total: int) -> dict[str, Any]:
+    rng = random.Random(8)
+    attributes = max(1, total // VALUES_PER_ATTRIBUTE)
+    keys = [(f"target/{a // len(PROPS)}", PROPS[a % len(PROPS)])
+            for a in (rng.randrange(attributes) for _ in range(101))]
     sparql = []
-    for entity, prop in keys[:100]:
+    for entity, prop in keys:
         query = (f"SELECT ?v WHERE {{ ?a ont:aboutEntity <https://w3id.org/auvwm/id/{entity}> ;"
                  f" ont:aboutProperty ont:{prop} ; ont:latestValue ?pv . ?pv ont:hasValue ?v }}")
         t0 = time.perf_counter()
         rows = store.sparql(query)
         sparql.append(time.perf_counter() - t0)
         assert len(rows) == 1, rows
-    return {"latest_median_us": median_us(latest),
-            "history_10_of_100_median_us": median_us(history),
-            "sparql_latest_link_median_us": median_us(sparql)}
+    return {"sparql_latest_link_median_us": median_us(sparql[1:])}
 
 
 def run_child(*args: str) -> dict[str, Any]:
@@ -230,7 +242,9 @@ def main() -> int:
                       f"  latest {r['latest_median_us']:6.2f} us"
                       f"  history(10 of 100) {r['history_10_of_100_median_us']:8.1f} us"
                       f"  SPARQL latest {r['sparql_latest_link_median_us']:8.1f} us"
-                      f"  RSS {r['rss_mb']:6.0f} MB  disk {r['size_mb']:6.0f} MB")
+                      f"  RSS {r['rss_mb']:6.0f} MB (after SPARQL {r['rss_after_sparql_mb']:.0f}"
+                      f" MB, first query {r['first_sparql_s']:.2f} s)"
+                      f"  disk {r['size_mb']:6.0f} MB")
             r = run_child("reopen", str(pathlib.Path(tmp) / "db"), str(total))
             r["values"] = total
             report["scale"].append({"kind": "durable-reopen", **r})
