@@ -176,6 +176,7 @@ class GroupStats:
     time_min: Stat
     distance_m: Stat
     ratio: Stat
+    copies_lost_share: Stat
 
 
 def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[GroupStats]:
@@ -194,5 +195,8 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[GroupStats]:
             distance_m=stat([float(r["total_distance_m"]) for r in done]),
             ratio=stat([float(r["optimum_ratio"]) for r in done
                         if r["optimum_ratio"] is not None]),
+            copies_lost_share=stat([
+                int(r["packets_lost"]) / (int(r["packets_lost"]) + int(r["packets_delivered"]))
+                for r in members if int(r["packets_lost"]) + int(r["packets_delivered"]) > 0]),
         ))
     return out

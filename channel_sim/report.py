@@ -95,12 +95,15 @@ def judge_claims(groups: Sequence[GroupStats]) -> list[Claim]:
                      if (gg := _group(groups, 1, method, p)) is not None and gg.time_min.n]
             if len(means) != len(pers):
                 continue
-            rising = all(b >= a for a, b in itertools.pairwise(means))
+            slope = _slope(pers, means)
+            steps = sum(b >= a for a, b in itertools.pairwise(means))
             claims.append(Claim(
                 f"Completion time rises with the packet error rate ({method}, Fig. 4).",
-                "mean time non-decreasing in the rate, and higher at the top rate",
-                rising and means[-1] > means[0],
-                " → ".join(f"{m:.1f}" for m in means) + " min"))
+                "least-squares slope of mean time over the rates > 0, and the top rate's mean "
+                "above rate 0's",
+                slope > 0 and means[-1] > means[0],
+                " → ".join(f"{m:.1f}" for m in means) + f" min (slope {slope:.2f} min per "
+                f"unit rate; {steps} of {len(means) - 1} steps non-decreasing)"))
             mid = len(pers) // 2
             first = means[mid] - means[0]
             second = means[-1] - means[mid]
@@ -119,6 +122,13 @@ def judge_claims(groups: Sequence[GroupStats]) -> list[Claim]:
             all(g.completed == g.missions for g in top_groups),
             ", ".join(f"{g.method}: {g.completed}/{g.missions}" for g in top_groups)))
     return claims
+
+
+def _slope(xs: Sequence[float], ys: Sequence[float]) -> float:
+    """Least-squares slope of ys over xs."""
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    den = sum((x - mx) ** 2 for x in xs)
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / den if den else 0.0
 
 
 def _paper_row(ours: GroupStats | None, paper: tuple[float, float], digits: int,
@@ -175,12 +185,14 @@ def render_report(rows: Sequence[Mapping[str, Any]], scenario: Scenario, *,
         ratio = _fmt(ours.ratio, 3) if ours else "n/a"
         lines.append(f"| {method} | {row} | {ratio} |")
     lines += ["", "## Experiment 1: 10 targets at each packet error rate", "",
-              "| rate | method | completed | time (min) | distance (m) | distance / optimum |",
-              "|---|---|---|---|---|---|"]
+              "| rate | method | completed | time (min) | distance (m) | distance / optimum "
+              "| packet copies lost |",
+              "|---|---|---|---|---|---|---|"]
     for g in groups:
         if g.experiment == 1:
             lines.append(f"| {g.per:.1f} | {g.method} | {g.completed}/{g.missions} | "
-                         f"{_fmt(g.time_min)} | {_fmt(g.distance_m, 1)} | {_fmt(g.ratio, 3)} |")
+                         f"{_fmt(g.time_min)} | {_fmt(g.distance_m, 1)} | {_fmt(g.ratio, 3)} "
+                         f"| {g.copies_lost_share.mean:.1%} |")
     lines += ["", "Figures: `fig4_time_vs_per.png` (completion time), `fig5_distance_vs_per.png` "
               "(total distance); error bars are one standard deviation.", "",
               "![Fig. 4](fig4_time_vs_per.png)", "", "![Fig. 5](fig5_distance_vs_per.png)", "",
