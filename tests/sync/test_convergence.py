@@ -134,8 +134,13 @@ def test_partitioned_vehicle_catches_up_after_the_partition_heals():
 def test_restarted_vehicle_catches_up_and_is_heard(who):
     team = make_team(0.3, 5)
     mission(team, random.Random(5), rounds=3)
-    team.restart(who)
+    down = {(a, b) for a in TEAM for b in TEAM if who in (a, b) and a != b}
+    team.blocked |= down  # the vehicle is down: it hears nothing and says nothing
     mission(team, random.Random(6), rounds=3)
+    team.run_for(120.0)
+    assert any(p.startswith(f"{who} ") for p in team.problems())
+    team.restart(who)
+    team.blocked -= down
     converge(team, 2500.0)
     restarted_at_s = team.now_s
     team.run_for(120.0)

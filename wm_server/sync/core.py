@@ -324,6 +324,7 @@ class SyncCore:
             for fact in change.removed:
                 peer.want.discard(fact)
                 peer.inflight.pop(fact, None)
+                peer.held.discard(fact)  # superseded: never offered again, forget it
             for value in change.added:
                 if value.fact_id in self._index.candidates:
                     self._reconsider(peer, value)
