@@ -12,7 +12,7 @@ from typing import Any
 
 from wm_client.interest import Interest, matches_any
 from wm_client.model import PropertyValue
-from wm_client.vocabulary import CLASS_NAMES, PROPERTIES_BY_NAME
+from wm_client.vocabulary import CLASS_NAMES
 from wm_server.sync.auth import check_team_key
 from wm_server.sync.codec import (
     MAX_INTERESTS,
@@ -23,12 +23,10 @@ from wm_server.sync.codec import (
     decode_packet,
     interest_hash,
 )
+from wm_server.sync.fill import fill_packet
 from wm_server.sync.peers import FactId, PeerState
 from wm_server.sync.send_index import IndexChange, SendIndex
 from wm_server.sync.sent_log import SentLog
-from wm_server.sync.wire import WireError
-
-_MAX_ADD_FAILURES = 16
 
 
 class SyncCore:
@@ -159,7 +157,11 @@ class SyncCore:
         builder.set_acks(self._ack_entries())
         if owe_interests:
             builder.set_interests(self._interests)
-        self._fill(builder)
+        filled = fill_packet(builder, self._peers.values(), self._index.candidates, self._class,
+                             redundant=self.redundant_fill)
+        self._counts["values_sent"] += filled.sent
+        self._counts["values_resent"] += filled.resent
+        self._counts["values_unencodable"] += filled.unencodable
         packet = builder.finish()
         self._record_sent(builder, now_s)
         self._counts["packets_sent"] += 1
@@ -351,48 +353,6 @@ class SyncCore:
             for p in sorted(self._peers.values(), key=lambda p: p.name)
             if p.window.highest_seq is not None
         ]
-
-    def _fill(self, builder: PacketBuilder) -> None:
-        # Fresh values first (by priority, then wanted by the most peers, then oldest);
-        # then, in the space left, values still in flight (to the most peers, sent longest
-        # ago first): a free second chance on a lossy link.
-        fresh: dict[FactId, int] = {}
-        again: dict[FactId, tuple[int, int]] = {}
-        for peer in self._peers.values():
-            for fact in peer.pending():
-                fresh[fact] = fresh.get(fact, 0) + 1
-            for fact, seq in peer.inflight.items():
-                count, oldest = again.get(fact, (0, seq))
-                again[fact] = (count + 1, min(seq, oldest))
-        candidates = self._index.candidates
-        order = sorted(fresh, key=lambda f: (self._priority(candidates[f]), -fresh[f], f[1]))
-        self._add_all(builder, order, resend=False)
-        if self.redundant_fill:
-            rest = sorted(set(again) - set(fresh),
-                          key=lambda f: (-again[f][0], again[f][1], f[1]))
-            self._add_all(builder, rest, resend=True)
-
-    def _add_all(self, builder: PacketBuilder, facts: list[FactId], *, resend: bool) -> None:
-        failures = 0
-        for fact in facts:
-            value = self._index.candidates[fact]
-            try:
-                added = builder.try_add(value, self._class(value.entity))
-            except (WireError, KeyError, OverflowError):
-                self._counts["values_unencodable"] += 1
-                continue
-            if added:
-                failures = 0
-                self._counts["values_resent" if resend else "values_sent"] += 1
-            else:
-                failures += 1
-                if failures >= _MAX_ADD_FAILURES:
-                    return
-
-    @staticmethod
-    def _priority(value: PropertyValue) -> int:
-        term = PROPERTIES_BY_NAME.get(value.prop)
-        return term.priority if term is not None else 99
 
     def _record_sent(self, builder: PacketBuilder, now_s: float) -> None:
         assert self._next_seq is not None

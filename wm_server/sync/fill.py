@@ -1,0 +1,87 @@
+# Rule: the order in which a packet is filled. Fresh values first (delivery priority, then
+# wanted by the most peers, then oldest); then, in the space left, values still in flight
+# (to the most peers, sent longest ago first): a free second chance on a lossy link.
+"""Greedy packet filling from the per-peer send state."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+
+from wm_client.model import PropertyValue
+from wm_client.vocabulary import PROPERTIES_BY_NAME
+from wm_server.sync.codec import PacketBuilder
+from wm_server.sync.peers import FactId, PeerState
+from wm_server.sync.wire import WireError
+
+MAX_ADD_FAILURES = 16  # stop scanning after this many values in a row did not fit
+
+
+@dataclass(slots=True)
+class FillCounts:
+    """What one fill put in the packet."""
+
+    sent: int = 0
+    resent: int = 0
+    unencodable: int = 0
+
+
+def priority(value: PropertyValue) -> int:
+    """The send priority of a value's property (lower goes first)."""
+    term = PROPERTIES_BY_NAME.get(value.prop)
+    return term.priority if term is not None else 99
+
+
+def fill_packet(
+    builder: PacketBuilder,
+    peers: Iterable[PeerState],
+    candidates: Mapping[FactId, PropertyValue],
+    class_of: Callable[[str], str | None],
+    *,
+    redundant: bool,
+) -> FillCounts:
+    """Add values to ``builder`` while they fit, in the order described above."""
+    fresh: dict[FactId, int] = {}
+    again: dict[FactId, tuple[int, int]] = {}
+    for peer in peers:
+        for fact in peer.pending():
+            fresh[fact] = fresh.get(fact, 0) + 1
+        for fact, seq in peer.inflight.items():
+            count, oldest = again.get(fact, (0, seq))
+            again[fact] = (count + 1, min(seq, oldest))
+    counts = FillCounts()
+    order = sorted(fresh, key=lambda f: (priority(candidates[f]), -fresh[f], f[1]))
+    _add_all(builder, order, candidates, class_of, counts, resend=False)
+    if redundant:
+        rest = sorted(set(again) - set(fresh), key=lambda f: (-again[f][0], again[f][1], f[1]))
+        _add_all(builder, rest, candidates, class_of, counts, resend=True)
+    return counts
+
+
+def _add_all(
+    builder: PacketBuilder,
+    facts: list[FactId],
+    candidates: Mapping[FactId, PropertyValue],
+    class_of: Callable[[str], str | None],
+    counts: FillCounts,
+    *,
+    resend: bool,
+) -> None:
+    failures = 0
+    for fact in facts:
+        value = candidates[fact]
+        try:
+            added = builder.try_add(value, class_of(value.entity))
+        except (WireError, KeyError, OverflowError):
+            counts.unencodable += 1
+            continue
+        if added:
+            failures = 0
+            if resend:
+                counts.resent += 1
+            else:
+                counts.sent += 1
+        else:
+            failures += 1
+            if failures >= MAX_ADD_FAILURES:
+                return
