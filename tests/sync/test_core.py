@@ -235,3 +235,29 @@ def test_every_packet_is_accepted_once_whatever_the_delivery_order(order):
     stats = b.stats()
     assert stats["packets_received"] == len(set(order))
     assert stats["dropped"].get("replay", 0) == len(order) - len(set(order))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.permutations(list(range(6))), st.lists(st.integers(0, 5), max_size=10),
+       st.lists(st.tuples(st.integers(0, 5), st.integers(0, 10_000)), max_size=6))
+def test_duplicates_reordering_and_corruption_leave_the_same_values(order, dups, flips):
+    a = core("sauv1", heartbeat_s=1.0)
+    clean, messy = core("iauv1"), core("iauv1")
+    for c in (clean, messy):
+        c.set_local_interests([Interest("Target")], 0.0)
+        a.receive_packet(c.packet_to_send(0.0, 512) or b"", 1.0)
+    packets = []
+    for k in range(6):
+        a.on_stored([pv(f"target/{k}", "targetPosition", (k, 2.0 * k, 3.0), 2.0 + k, seq=k + 1),
+                     pv(f"target/{k}", "type", "Target", 2.0 + k, seq=k + 100)], 2.0 + k)
+        packets.append(a.packet_to_send(2.0 + k, 512) or b"")
+    got_clean = [v for p in packets for v in clean.receive_packet(p, 10.0)]
+    got_messy = []
+    for i in [*order, *dups]:
+        got_messy += messy.receive_packet(packets[i], 10.0)
+    for i, at in flips:
+        bad = bytearray(packets[i])
+        bad[at % len(bad)] ^= 0x10
+        got_messy += messy.receive_packet(bytes(bad), 10.0)
+    assert sorted(got_messy, key=lambda v: v.fact_id) == sorted(got_clean, key=lambda v: v.fact_id)
+    assert len(got_clean) == 12
