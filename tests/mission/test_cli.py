@@ -86,3 +86,33 @@ def test_experiment_paper_on_a_tiny_plan_writes_csv_figures_and_report(tmp_path:
     report = (out / "report.md").read_text()
     assert "Table I" in report and "Table II" in report and "The paper's claims" in report
     assert "6 missions" in capsys.readouterr().out
+
+
+def test_replay_into_the_durable_store_matches_memory(tmp_path: Path, capsys):
+    log = tmp_path / "log"
+    assert main(["mission", "--targets", "2", "--per", "0.4", "--json", "--log", str(log)]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(log), "--vehicle", "sauv1", "--at", "200", "--json"]) == 0
+    memory = json.loads(capsys.readouterr().out)
+    assert main(["replay", str(log), "--vehicle", "sauv1", "--at", "200", "--json",
+                 "--data-dir", str(tmp_path / "store")]) == 0
+    durable = json.loads(capsys.readouterr().out)
+    assert memory == durable and memory["values"] > 0
+    assert main(["replay", str(log), "--vehicle", "nobody"]) == 2
+    assert "vehicle 'nobody' is not in the log" in capsys.readouterr().err
+
+
+def test_same_seed_same_json_across_processes_and_hash_seeds():
+    import os
+    import subprocess
+    import sys
+
+    outs = []
+    for hash_seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        proc = subprocess.run(
+            [sys.executable, "-m", "auvwm.cli", "mission", "--targets", "3", "--per", "0.6",
+             "--seed", "8", "--json"], capture_output=True, text=True, env=env, timeout=120,
+            check=True)
+        outs.append(proc.stdout)
+    assert outs[0] == outs[1] and json.loads(outs[0])["seed"] == 8
