@@ -13,16 +13,23 @@ Run from the repository root: ``.venv/bin/python -m benchmarks.bench_tsp [--quic
    per minute, 0.5 m/s, 150 s inspections, two vehicles starting at the centre, re-plan
    every 60 s): total distance over the offline optimum, and completion time.
    ``improved+s`` passes the allocator ``service_m`` = 150 s * 0.5 m/s = 75 m.
+4. With ``--missions``: the real simulated mission driver (``channel_sim.mission_sim``:
+   SimTeam, sync core, lossy channel, ``scenarios/paper.toml``), experiment-2 seeds
+   (1500-1509, 20 targets, rate 0) and experiment-1 seeds (1000-1009, 10 targets, rates 0
+   and 0.8). ``improved+s`` is the improved allocator given ``service_m`` = inspection
+   duration * speed, patched into the driver's ``Allocator`` (the driver does not pass it).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import random
 import statistics
 import time
 from collections.abc import Callable, Sequence
 
+from planner.allocator import Allocator
 from planner.clustering import efficient_allocation
 from planner.greedy import VehiclePlan, choose_vehicle, nn_tour_cost_m
 from planner.improved import improved_plan
@@ -135,10 +142,46 @@ def bench_online(instances: int, n_targets: int) -> None:
               f"{statistics.mean(minutes):>5.2f} ± {statistics.stdev(minutes):.2f} {wall:>7.1f}")
 
 
+def bench_missions(per: float, n_targets: int, sets: int, base_seed: int) -> None:
+    import channel_sim.mission_sim as ms
+    from channel_sim.scenario import load_scenario
+
+    sc = load_scenario()
+    service_m = sc.inspection_duration_s * sc.inspection_speed_mps
+    print(f"== mission driver, {n_targets} targets, rate {per}, seeds {base_seed}.."
+          f"{base_seed + sets - 1} (service_m {service_m:.0f}) ==")
+    for label in ("efficient", "greedy", "improved", "improved+s"):
+        method = label.split("+")[0]
+        setattr(ms, "Allocator",  # noqa: B010 (patching the driver's name on purpose)
+                functools.partial(Allocator, service_m=service_m)
+                if label.endswith("+s") else Allocator)
+        dist, ratio, minutes = [], [], []
+        for i in range(sets):
+            res = ms.run_mission(ms.MissionConfig(sc, seed=base_seed + i, method=method,
+                                                  targets=n_targets, per=per))
+            if not res.completed:
+                print(f"  {label}: seed {base_seed + i} did not complete")
+                continue
+            dist.append(res.summary["total_distance_m"])
+            ratio.append(res.summary["optimum_ratio"])
+            minutes.append(res.summary["completion_time_s"] / 60.0)
+        print(f"  {label:>10} {statistics.mean(dist):>8.1f} ± {statistics.stdev(dist):>5.1f} "
+              f"{statistics.mean(ratio):>6.3f} ± {statistics.stdev(ratio):.3f} "
+              f"{statistics.mean(minutes):>5.2f} ± {statistics.stdev(minutes):.2f}")
+    setattr(ms, "Allocator", Allocator)  # noqa: B010
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer instances")
+    parser.add_argument("--missions", action="store_true",
+                        help="only the mission-driver comparison (section 4)")
     args = parser.parse_args()
+    if args.missions:
+        bench_missions(0.0, 20, 10, 1500)
+        bench_missions(0.0, 10, 10, 1000)
+        bench_missions(0.8, 10, 10, 1000)
+        return
     n = 3 if args.quick else 10
     bench_tsp(n)
     for targets in (10, 20):
