@@ -5,7 +5,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+import heapq
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
 from wm_client.model import PropertyValue
@@ -50,17 +51,24 @@ def fill_packet(
             count, oldest = again.get(fact, (0, seq))
             again[fact] = (count + 1, min(seq, oldest))
     counts = FillCounts()
-    order = sorted(fresh, key=lambda f: (priority(candidates[f]), -fresh[f], f[1]))
-    _add_all(builder, order, candidates, class_of, counts, resend=False)
+    order = [((priority(candidates[f]), -n, f[1]), f) for f, n in fresh.items()]
+    _add_all(builder, _in_order(order), candidates, class_of, counts, resend=False)
     if redundant:
-        rest = sorted(set(again) - set(fresh), key=lambda f: (-again[f][0], again[f][1], f[1]))
-        _add_all(builder, rest, candidates, class_of, counts, resend=True)
+        rest = [((-n, oldest, f[1]), f) for f, (n, oldest) in again.items() if f not in fresh]
+        _add_all(builder, _in_order(rest), candidates, class_of, counts, resend=True)
     return counts
+
+
+def _in_order(keyed: list[tuple[tuple[int, int, int], FactId]]) -> Iterator[FactId]:
+    """Facts by ascending key, sorted lazily: a packet takes only the first few dozen."""
+    heapq.heapify(keyed)
+    while keyed:
+        yield heapq.heappop(keyed)[1]
 
 
 def _add_all(
     builder: PacketBuilder,
-    facts: list[FactId],
+    facts: Iterable[FactId],
     candidates: Mapping[FactId, PropertyValue],
     class_of: Callable[[str], str | None],
     counts: FillCounts,
