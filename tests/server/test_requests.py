@@ -8,10 +8,13 @@ from typing import Any
 
 import msgpack
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from wm_client import wire
 from wm_client.clock import ManualClock
 from wm_client.model import EntityRef
+from wm_server.requests import OPS
 from wm_server.service import WorldModelService
 from wm_server.store.memory import MemoryStore
 
@@ -141,3 +144,30 @@ def test_our_bug_is_an_internal_error_reply(clock: ManualClock,
     assert "KeyError" in reply["error"]["message"]
     assert any(r.exc_info for r in caplog.records)  # logged with a traceback
     assert call(service, "stats", {})["ok"] is True
+
+
+json_like = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20),
+    lambda children: st.lists(children, max_size=5)
+    | st.dictionaries(st.text(max_size=10), children, max_size=5),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(op=st.sampled_from([*OPS, "bogus"]), payload=st.binary(max_size=200))
+def test_random_bytes_never_raise_and_never_store(op: str, payload: bytes) -> None:
+    service = WorldModelService("sauv1", MemoryStore(), clock=ManualClock(1.0))
+    reply = wire.unpack(service.handle_request(op, payload))
+    assert isinstance(reply, dict) and isinstance(reply["ok"], bool)
+    if not reply["ok"]:
+        assert reply["error"]["code"] == "bad_request" and reply["error"]["message"]
+    assert service.store.count() == 0
+
+
+@settings(max_examples=150, deadline=None)
+@given(op=st.sampled_from(OPS), body=json_like)
+def test_random_structures_get_ok_or_bad_request(op: str, body: object) -> None:
+    service = WorldModelService("sauv1", MemoryStore(), clock=ManualClock(1.0))
+    reply = wire.unpack(service.handle_request(op, wire.pack(body)))
+    assert reply["ok"] or reply["error"]["code"] == "bad_request", reply
