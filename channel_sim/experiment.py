@@ -21,6 +21,7 @@ CSV_FIELDS = (
     "experiment", "method", "targets", "per", "set", "seed", "completed",
     "completion_time_s", "total_distance_m", "search_distance_m", "optimum_distance_m",
     "optimum_ratio", "packets_sent", "packets_delivered", "packets_lost", "bytes_sent",
+    "inspections_spread",
 )
 
 
@@ -74,6 +75,7 @@ def run_planned(scenario: Scenario, planned: PlannedMission) -> dict[str, Any]:
     result = run_mission(MissionConfig(scenario, seed=planned.seed, method=planned.method,
                                        targets=planned.targets, per=planned.per))
     s = result.summary
+    counts = [len(targets) for targets in s["inspected_by_vehicle"].values()]
     return {
         "experiment": planned.experiment, "method": planned.method, "targets": planned.targets,
         "per": planned.per, "set": planned.set_index, "seed": planned.seed,
@@ -82,6 +84,7 @@ def run_planned(scenario: Scenario, planned: PlannedMission) -> dict[str, Any]:
         "optimum_distance_m": s["optimum_distance_m"], "optimum_ratio": s["optimum_ratio"],
         "packets_sent": s["packets_sent"], "packets_delivered": s["packets_delivered"],
         "packets_lost": s["packets_lost"], "bytes_sent": s["bytes_sent"],
+        "inspections_spread": max(counts) - min(counts),
     }
 
 
@@ -135,7 +138,8 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
         for raw in csv.DictReader(fh):
             row: dict[str, Any] = dict(raw)
             for key in ("experiment", "targets", "set", "seed", "packets_sent",
-                        "packets_delivered", "packets_lost", "bytes_sent"):
+                        "packets_delivered", "packets_lost", "bytes_sent",
+                        "inspections_spread"):
                 row[key] = int(raw[key])
             for key in ("per", "completion_time_s", "total_distance_m", "search_distance_m",
                         "optimum_distance_m", "optimum_ratio"):
@@ -177,6 +181,7 @@ class GroupStats:
     distance_m: Stat
     ratio: Stat
     copies_lost_share: Stat
+    inspections_spread: Stat
 
 
 def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[GroupStats]:
@@ -198,5 +203,6 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[GroupStats]:
             copies_lost_share=stat([
                 int(r["packets_lost"]) / (int(r["packets_lost"]) + int(r["packets_delivered"]))
                 for r in members if int(r["packets_lost"]) + int(r["packets_delivered"]) > 0]),
+            inspections_spread=stat([float(r["inspections_spread"]) for r in done]),
         ))
     return out

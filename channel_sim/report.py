@@ -165,15 +165,20 @@ def render_report(rows: Sequence[Mapping[str, Any]], scenario: Scenario, *,
         "",
         "## Table I: mission completion time, 20 targets, rate 0 (minutes)",
         "",
-        "| method | ours | paper | ours vs paper |",
-        "|---|---|---|---|",
+        "| method | ours | paper | ours vs paper | inspections per vehicle, max − min |",
+        "|---|---|---|---|---|",
     ]
     for method in methods:
         paper = PAPER_TABLE_I_MIN.get(method)
         ours = _group(groups, 2, method)
         row = _paper_row(ours, paper, 2, True) if paper else (
             f"{_fmt(ours.time_min) if ours else 'n/a'} | — | —")
-        lines.append(f"| {method} | {row} |")
+        spread = _fmt(ours.inspections_spread, 1) if ours else "n/a"
+        lines.append(f"| {method} | {row} | {spread} |")
+    lines += ["", "Completion time is mostly inspection work (20 × the inspection duration "
+              "shared by the inspection vehicles), so a method that leaves one vehicle with "
+              "more inspections than the other finishes later; the last column shows how "
+              "uneven each method's split was."]
     lines += ["", "## Table II: total distance of the inspection vehicles, 20 targets, rate 0 (m)",
               "", "| method | ours | paper | ours vs paper | ours / offline optimum |",
               "|---|---|---|---|---|"]

@@ -34,7 +34,7 @@ def fake_runner(scenario: Scenario, p: PlannedMission) -> dict[str, Any]:
             "completion_time_s": time_s, "total_distance_m": distance_m,
             "search_distance_m": 100.0, "optimum_distance_m": 250.0,
             "optimum_ratio": distance_m / 250.0, "packets_sent": 10, "packets_delivered": 18,
-            "packets_lost": 2, "bytes_sent": 5000}
+            "packets_lost": 2, "bytes_sent": 5000, "inspections_spread": p.set_index % 2}
 
 
 TINY = ExperimentPlan(methods=("efficient", "greedy"), sets1=2, targets1=3,
