@@ -25,10 +25,12 @@ from planner.knowledge import (
     task_for_target,
     vehicle_entity,
 )
-from wm_client.api import WorldModel
+from wm_client.api import RequestTimeout, ServerUnreachable, WorldModel
 from wm_client.model import EntityRef, NewValue
 
 OPEN, ASSIGNED, DONE = "open", "assigned", "done"
+RETRY_S = 10.0
+"""When the world-model server did not answer, the next step is wanted this much later."""
 
 
 class Allocator:
@@ -67,14 +69,24 @@ class Allocator:
         self.tasks_created = 0
         self.assignments_written = 0
         self.replans = 0
+        self.errors = 0
 
     def step(self, now_s: float, wm: WorldModel) -> float:
         """Run one allocation round at ``now_s``; return the time it next wants to run.
 
         The caller may also call it earlier (e.g. right after a detection): tasks are
         created and greedy assignments made on every call, efficient re-planning only
-        when its period is due.
+        when its period is due. If the server does not answer (``ServerUnreachable``,
+        ``RequestTimeout``) the round is abandoned, counted in ``errors``, and retried
+        ``RETRY_S`` later; a rejected request (``RequestRejected``, our bug) is raised.
         """
+        try:
+            return self._step(now_s, wm)
+        except (ServerUnreachable, RequestTimeout):
+            self.errors += 1
+            return now_s + min(RETRY_S, self.replan_period_s)
+
+    def _step(self, now_s: float, wm: WorldModel) -> float:
         targets = read_targets(wm)
         tasks = read_tasks(wm)
         self._create_tasks(now_s, wm, targets, tasks)

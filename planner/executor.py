@@ -20,7 +20,7 @@ from planner.knowledge import (
     vehicle_entity,
 )
 from planner.tsp import DEFAULT_SA_ITERATIONS, distance_m, order_targets
-from wm_client.api import WorldModel
+from wm_client.api import RequestTimeout, ServerUnreachable, WorldModel
 from wm_client.model import EntityRef, NewValue, check_entity_id
 from wm_client.vocabulary import CLASSIFICATIONS
 
@@ -43,6 +43,10 @@ class InspectionExecutor:
 
     ``Inspect`` is returned once the vehicle is within ``arrival_tolerance_m`` of its
     target.
+
+    When its server does not answer (``ServerUnreachable``, ``RequestTimeout``), ``decide``
+    repeats its last action and a result ``complete_inspection`` could not write is kept
+    and written first on a later call; both are counted in ``errors``.
     """
 
     def __init__(self, vehicle: str, method: Method, rng: random.Random, *,
@@ -57,7 +61,10 @@ class InspectionExecutor:
         self._rng = rng
         self._plan: tuple[str, ...] = ()
         self._current: str | None = None
+        self._last: Action = Idle()
+        self._unsent: dict[str, list[NewValue]] = {}
         self.replans = 0
+        self.errors = 0
 
     @property
     def plan(self) -> tuple[str, ...]:
@@ -69,10 +76,24 @@ class InspectionExecutor:
         """The target the vehicle was last sent to or told to inspect."""
         return self._current
 
+    @property
+    def unsent(self) -> tuple[str, ...]:
+        """Targets whose inspection result still waits to be written."""
+        return tuple(self._unsent)
+
     def decide(self, now_s: float, wm: WorldModel, position: Sequence[float]) -> Action:
         """What to do now, from the vehicle's world model and its ``position`` (metres)."""
-        here = tuple(float(x) for x in position)
-        mine = self._my_targets(wm)
+        here = _check_position(position)
+        try:
+            self._flush(wm)
+            mine = self._my_targets(wm)
+        except (ServerUnreachable, RequestTimeout):
+            self.errors += 1
+            return self._last
+        self._last = self._choose(here, mine)
+        return self._last
+
+    def _choose(self, here: tuple[float, ...], mine: dict[str, tuple[float, ...]]) -> Action:
         if not mine:
             self._plan, self._current = (), None
             return Idle()
@@ -100,13 +121,24 @@ class InspectionExecutor:
         task = task_for_target(target)
         values = [NewValue(target, "classification", label, now_s),
                   NewValue(target, "classifiedBy", EntityRef(self.vehicle), now_s)]
-        if wm.latest(task, "type") is None:
-            values += [NewValue(task, "type", "InspectionTask", now_s),
-                       NewValue(task, "target", EntityRef(target), now_s)]
-        values.append(NewValue(task, "taskState", "done", now_s))
-        wm.assert_values(values)
+        done = NewValue(task, "taskState", "done", now_s)
         if self._current == target:
             self._current = None
+        try:
+            if wm.latest(task, "type") is None:
+                values += [NewValue(task, "type", "InspectionTask", now_s),
+                           NewValue(task, "target", EntityRef(target), now_s)]
+            wm.assert_values([*values, done])
+        except (ServerUnreachable, RequestTimeout):
+            self.errors += 1
+            # the task's type may be unknown to the server: send it again (harmless)
+            self._unsent[target] = [*values[:2], NewValue(task, "type", "InspectionTask", now_s),
+                                    NewValue(task, "target", EntityRef(target), now_s), done]
+
+    def _flush(self, wm: WorldModel) -> None:
+        for target in list(self._unsent):
+            wm.assert_values(self._unsent[target])
+            del self._unsent[target]
 
     def _order(self, here: tuple[float, ...], mine: dict[str, tuple[float, ...]]
                ) -> tuple[str, ...]:
@@ -122,6 +154,17 @@ class InspectionExecutor:
             if task.assignee != self.vehicle or task.target is None or task.state == "done":
                 continue
             view = targets.get(task.target)
-            if view is not None and view.classification is None:
+            if view is not None and view.classification is None and \
+                    view.entity not in self._unsent:
                 out[view.entity] = view.position
         return out
+
+
+def _check_position(position: Sequence[float]) -> tuple[float, ...]:
+    try:
+        here = tuple(float(x) for x in position)
+    except (TypeError, ValueError):
+        raise ValueError(f"position must be a sequence of numbers, got {position!r}") from None
+    if not here or not all(math.isfinite(x) for x in here):
+        raise ValueError(f"position must be finite coordinates, got {position!r}")
+    return here
