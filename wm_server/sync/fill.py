@@ -15,7 +15,8 @@ from wm_server.sync.codec import PacketBuilder
 from wm_server.sync.peers import FactId, PeerState
 from wm_server.sync.wire import WireError
 
-MAX_ADD_FAILURES = 16  # stop scanning after this many values in a row did not fit
+MAX_ADD_FAILURES = 4  # stop scanning after this many values in a row did not fit
+MIN_VALUE_BYTES = 4  # prop, value, dt, dseq: no value takes less; stop with less room
 
 
 @dataclass(slots=True)
@@ -91,5 +92,7 @@ def _add_all(
                 counts.sent += 1
         else:
             failures += 1
-            if failures >= MAX_ADD_FAILURES:
-                return
+        if failures >= MAX_ADD_FAILURES or builder.max_bytes - builder.size_bytes < (
+            MIN_VALUE_BYTES
+        ):
+            return
