@@ -12,10 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 from wm_client.interest import Interest
 from wm_client.model import (
-    EntityRef,
     InvalidKnowledge,
     NewValue,
-    Value,
     check_entity_id,
 )
 from wm_client.vocabulary import check_class, property_term
@@ -40,16 +38,6 @@ MAX_QUERY_CHARS = 65_536
 
 class BadRequest(InvalidKnowledge):
     """The client sent something the API does not accept; the message says what."""
-
-
-@dataclass(frozen=True, slots=True)
-class RawNewValue:
-    """A value to assert as the client sent it; the timestamp may be left to the server."""
-
-    entity: str
-    prop: str
-    value: Value
-    timestamp_s: float | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,8 +95,9 @@ def _attribute(request: dict[str, Any], op: str) -> tuple[str, str]:
     return entity, prop
 
 
-def decode_assert(request: object) -> list[RawNewValue]:
-    """``{"values": [[entity, prop, value, timestamp_s | nil], ...]}``.
+def decode_assert(request: object, now_s: float) -> list[NewValue]:
+    """``{"values": [[entity, prop, value, timestamp_s | nil], ...]}``; a nil (or left
+    out) timestamp becomes ``now_s``.
 
     Checks only the shape; the service checks each value against the vocabulary.
     """
@@ -119,7 +108,7 @@ def decode_assert(request: object) -> list[RawNewValue]:
         raise BadRequest("assert request field 'values' must be an array")
     if len(items) > MAX_BATCH_VALUES:
         raise BadRequest(f"assert batch of {len(items)} values exceeds {MAX_BATCH_VALUES}")
-    out: list[RawNewValue] = []
+    out: list[NewValue] = []
     for index, item in enumerate(items):
         if not isinstance(item, list) or len(item) not in (3, 4):
             raise BadRequest(
@@ -137,8 +126,7 @@ def decode_assert(request: object) -> list[RawNewValue]:
             value = decode_value(raw_value)
         except InvalidKnowledge as exc:
             raise BadRequest(f"values[{index}] ({entity} {prop}): {exc}") from None
-        out.append(RawNewValue(entity, prop, value,
-                               None if timestamp is None else float(timestamp)))
+        out.append(NewValue(entity, prop, value, now_s if timestamp is None else timestamp))
     return out
 
 
@@ -217,25 +205,13 @@ def decode_stats(request: object) -> None:
     _check_keys(req, "stats", ())
 
 
-def value_text(value: Value) -> str:
-    """A short text form of a value for error messages."""
-    text = value.id if isinstance(value, EntityRef) else repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-
 # --------------------------------------------------------------------- dispatch
 LOG = logging.getLogger("wm_server.requests")
 
 
 def _run(service: WorldModelService, op: str, request: object) -> object:
     if op == "assert":
-        now_s = service.clock.now_s()
-        raw = decode_assert(request)
-        values = [
-            NewValue(r.entity, r.prop, r.value, now_s if r.timestamp_s is None else r.timestamp_s)
-            for r in raw
-        ]
+        values = decode_assert(request, service.clock.now_s())
         return encode_pvs(service.assert_values(values))
     if op == "latest":
         entity, prop = decode_latest(request)
