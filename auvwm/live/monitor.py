@@ -145,6 +145,18 @@ class MissionMonitor:
         except WorldModelError:
             return None
 
+    def _assignments(self, task: str) -> list[tuple[float, str]]:
+        """Every assignee the leader's store holds for ``task``: (mission time, vehicle)."""
+        client = self._client(self.scenario.leader)
+        if client is None:
+            return []
+        try:
+            values = client.history(task, "assignee")
+        except WorldModelError:
+            return []
+        return [(round(pv.timestamp_s, 3), pv.value.id.split("/", 1)[1]) for pv in values
+                if isinstance(pv.value, EntityRef)]
+
     def summary(self) -> dict[str, Any]:
         """What the monitor saw, in the simulator's summary vocabulary where it can."""
         specs = self.scenario.vehicles()
@@ -164,11 +176,13 @@ class MissionMonitor:
                     mine.append(target.entity)
             inspected[vehicle] = mine
         assignees: dict[str, str] = {}
+        history: dict[str, list[tuple[float, str]]] = {}
         for target in self.truth:
             task = "task/" + target.entity.split("/", 1)[1]
             pv = self._latest(self.scenario.leader, task, "assignee")
             if pv is not None and isinstance(pv.value, EntityRef):
                 assignees[target.entity] = pv.value.id.split("/", 1)[1]
+            history[task] = self._assignments(task)
         known = [d for v, d in distances.items() if v in inspection and d is not None]
         completed_at = self.observer.completed_at_s
         return {
@@ -182,6 +196,7 @@ class MissionMonitor:
             "distance_per_vehicle_m": distances,
             "inspected_by_vehicle": inspected,
             "assignees": assignees,
+            "assignment_history": history,
             "classified_counts": self.observer.classified_counts(),
             "knowledge_latency_s": self.observer.knowledge_latency_summary(),
             "monitor_reconnects": self.reconnects,

@@ -1,0 +1,103 @@
+# Rule: the live driver is checked against the simulated driver on the same seed. What
+# must agree is what both drivers decide from the same knowledge; what the lossy link
+# delivers at different moments in the two drivers is allowed to differ, within bounds.
+"""A live 5-target mission at PER 0.4 completes and allocates like the simulator.
+
+Why decisions can differ at all: the drivers run the same vehicle, allocator and sync
+code, but the channel's losses are drawn per packet in each driver, and the live packets
+leave at slightly different moments (process wake-up jitter of milliseconds, which is
+tenths of a mission second at x60), so the two runs lose different packets. Knowledge
+that crosses the link (assignments reaching a vehicle, positions reaching the leader)
+therefore arrives at different times, and every re-plan after the vehicles start moving
+sees different (stale) positions. The first allocation round does not: it sees only the
+leader's own detections and the inspection vehicles' unmoved start positions, so it must
+be identical. The test scenario puts detections at 30 + 60 k s so that no detection
+coincides with a re-planning instant (120 k s), where two processes would race.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.live.team_run import TeamRun
+
+pytestmark = [pytest.mark.live, pytest.mark.slow, pytest.mark.timeout(150)]
+
+SCENARIO = Path(__file__).with_name("offset_detections.toml")
+SEED = 2
+TARGETS = 5
+PER = 0.4
+
+
+def _first_round(assignments: dict[str, list[tuple[float, str]]]) -> dict[str, str]:
+    """Task -> vehicle of the assignee values written in the earliest allocation round."""
+    firsts = {task: hist[0] for task, hist in assignments.items() if hist}
+    if not firsts:
+        return {}
+    round_s = min(t for t, _ in firsts.values())
+    return {task: v for task, (t, v) in firsts.items() if t < round_s + 1.0}
+
+
+def _sim_assignments(result, leader: str) -> dict[str, list[tuple[float, str]]]:
+    out: dict[str, list[tuple[float, str]]] = {}
+    values = sorted((r.value for r in result.receipts
+                     if r.vehicle == leader and r.value.prop == "assignee"),
+                    key=lambda pv: (pv.timestamp_s, pv.source, pv.seq))
+    for pv in values:
+        out.setdefault(pv.entity, []).append((pv.timestamp_s, pv.value.id.split("/", 1)[1]))
+    return out
+
+
+def test_live_mission_completes_and_allocates_like_the_simulator(tmp_path: Path):
+    from channel_sim.mission_sim import MissionConfig, run_mission
+    from channel_sim.scenario import load_scenario
+
+    team = TeamRun(tmp_path, per=PER, time_scale=60, targets=TARGETS, seed=SEED, lead_s=15,
+                   scenario=SCENARIO).start()
+    try:
+        code = team.wait_exit(timeout_s=110)
+        log = team.log_text()
+        assert code == 0, team.tail()
+        live = team.result()
+    finally:
+        team.close()
+    # a daemon that came up after the first detection would see a different mission
+    late = [json.loads(line.split("| ", 1)[1]) for line in log.splitlines()
+            if '"event": "late_start"' in line]
+    assert all(entry["late_by_s"] < 25.0 for entry in late), f"late daemons: {late}"
+
+    scenario = load_scenario(SCENARIO)
+    sim = run_mission(MissionConfig(scenario, seed=SEED, targets=TARGETS, per=PER,
+                                    method="efficient"))
+    assert live["completed"] is True and sim.completed
+    targets = {f"target/{k}" for k in range(1, TARGETS + 1)}
+    inspection = {"iauv1", "iauv2"}
+
+    # every target classified by exactly one inspection vehicle, every vehicle knows all
+    inspected = live["inspected_by_vehicle"]
+    assert set(inspected) == inspection
+    assert sorted(t for ts in inspected.values() for t in ts) == sorted(targets)
+    assert live["classified_counts"] == {"sauv1": TARGETS, "iauv1": TARGETS, "iauv2": TARGETS}
+    assert set(live["assignees"]) == targets
+    assert set(live["assignees"].values()) <= inspection
+
+    # the first allocation round is made from identical knowledge: identical decisions
+    live_first = _first_round(live["assignment_history"])
+    sim_first = _first_round(_sim_assignments(sim, scenario.leader))
+    print(f"\nfirst round  live {live_first}\n             sim  {sim_first}")
+    print(f"final        live {dict(sorted(live['assignees'].items()))}\n"
+          f"             sim  {dict(sorted(sim.assignees.items()))}")
+    print(f"completion   live {live['completion_time_s']} s, sim "
+          f"{sim.summary['completion_time_s']} s; distance live {live['total_distance_m']} m, "
+          f"sim {sim.summary['total_distance_m']} m")
+    assert live_first, "the live allocator never assigned a task"
+    assert live_first == sim_first
+
+    # later rounds see knowledge the link delivered at other moments: same order of magnitude
+    ratio = live["completion_time_s"] / sim.summary["completion_time_s"]
+    assert 0.67 < ratio < 1.5, f"completion time live/sim = {ratio:.2f}"
+    distance_ratio = live["total_distance_m"] / sim.summary["total_distance_m"]
+    assert 0.5 < distance_ratio < 2.0, f"distance live/sim = {distance_ratio:.2f}"
