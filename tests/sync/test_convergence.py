@@ -148,3 +148,25 @@ def test_restarted_vehicle_catches_up_and_is_heard(who):
         if v != who:
             assert r.core.peers_heard()[who] > restarted_at_s
             assert "replay" not in r.core.stats()["dropped"]
+
+
+def test_widened_interests_bring_the_values_written_before():
+    team = make_team(0.3, 21)
+    mission(team, random.Random(21))
+    converge(team, 1500.0)
+    def others_props() -> set[str]:
+        return {v.prop for v in team.replicas["iauv2"].store.values()
+                if v.source != "iauv2" and v.entity.startswith("target/")}
+
+    assert others_props() == {"targetPosition"}
+    widened = [*INTERESTS["iauv2"], Interest("Target", ("classification", "type"))]
+    team.set_interests("iauv2", widened)
+    assert team.problems()  # old values now wanted but not yet there
+    converge(team, 1500.0)
+    assert {"classification", "type"} <= others_props()
+
+
+def test_bad_local_interests_are_refused():
+    team = make_team(0.0, 1)
+    with pytest.raises(ValueError, match="at most 32 Interest values"):
+        team.replicas["sauv1"].core.set_local_interests(["Target"], 0.0)  # type: ignore[list-item]
