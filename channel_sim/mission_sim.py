@@ -13,6 +13,7 @@ from typing import Any
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 from channel_sim.channel_model import BurstLoss, ChannelParams
+from channel_sim.event_queue import EventHandle
 from channel_sim.observer import MissionObserver, Receipt
 from channel_sim.scenario import INSPECTION_ROLE, Scenario, ScenarioError, generate_targets
 from channel_sim.team_sim import SimTeam
@@ -108,6 +109,12 @@ class MissionRun:
                                    replan_period_s=scenario.replan_period_s)
         self.leader_wm = LocalClient(self.team.service(scenario.leader))
         self.end_s: float | None = None
+        self._allocator_handle: EventHandle | None = None
+        self._allocator_poked = False
+        # Paper V: the leader creates (and, greedy, assigns) a task as soon as a target is
+        # discovered, so a new target in the leader's world model wakes the allocator.
+        self.team.service(scenario.leader).subscribe(self._on_new_target, cls="Target",
+                                                     prop="targetPosition")
 
     def _observer_for(self, vehicle: str) -> Callable[[PropertyValue], None]:
         team = self.team
@@ -130,12 +137,33 @@ class MissionRun:
 
         self.team.call_at(t_s, tick)
 
+    def _allocator_tick(self) -> None:
+        self._allocator_handle = None
+        if self.observer.complete:
+            return
+        now_s = self.team.now_s
+        next_s = self.allocator.step(now_s, self.leader_wm)
+        if next_s < float("inf"):
+            self._allocator_handle = self.team.call_at(max(next_s, now_s), self._allocator_tick)
+
+    def _on_new_target(self, pv: PropertyValue) -> None:
+        # Runs under the service's lock: only schedule, never call the service from here.
+        if not self._allocator_poked:
+            self._allocator_poked = True
+            self.team.call_at(self.team.now_s, self._poke_allocator)
+
+    def _poke_allocator(self) -> None:
+        self._allocator_poked = False
+        if self._allocator_handle is not None:
+            self._allocator_handle.cancel()
+        self._allocator_tick()
+
     def run(self) -> float:
         """Run until complete or the time limit; return the end time (also ``end_s``)."""
         for spec in self.specs:
             self._schedule(0.0, self.vehicles[spec.vehicle].step,
                            self.team.client(spec.vehicle))
-        self._schedule(0.0, self.allocator.step, self.leader_wm)
+        self._allocator_handle = self.team.call_at(0.0, self._allocator_tick)
         limit_s = self.scenario.time_limit_s
         # The simulator is single-threaded by design; OpenMP thread pools (k-means) only
         # add start-up cost per call and fight the experiment's worker processes.
