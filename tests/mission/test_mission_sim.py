@@ -82,3 +82,13 @@ def test_replay_at_the_end_equals_each_vehicles_final_store(tmp_path: Path):
     replay_into(early, tmp_path, "iauv1", 90.0)
     assert 0 < early.count() < run.team.store("iauv1").count()
     assert early.latest("target/2", "targetPosition") is None
+
+
+def test_greedy_assigns_each_target_when_the_leader_learns_of_it():
+    run = MissionRun(load_scenario().with_overrides(targets=3, method="greedy"), 4)
+    run.run()
+    leader = run.team.store(run.scenario.leader)
+    for truth in run.truth:
+        task = "task/" + truth.entity.split("/")[1]
+        first = leader.history(task, "assignee")[0]
+        assert first.timestamp_s == truth.detect_at_s
