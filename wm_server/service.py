@@ -114,6 +114,16 @@ class WorldModelService:
                     raise InvalidKnowledge(f"{_item(index, nv.entity, nv.prop)}: {exc}") from None
                 checked.append((nv.entity, nv.prop, value, timestamp_s))
                 domains.append(term.domain)
+            for index, (entity, prop, value, _t) in enumerate(checked):
+                if prop == "type":
+                    current = self.store.entity_class(entity)
+                    if current is not None and not (
+                        is_subclass(value, current) or is_subclass(current, value)
+                    ):
+                        raise InvalidKnowledge(
+                            f"{_item(index, entity, prop)}: {entity} is a {current}; its type "
+                            f"may be refined but not changed to the unrelated class {value}"
+                        )
             known: dict[str, str | None] = {}
             for index, (entity, prop, _value, _t) in enumerate(checked):
                 if entity not in known:

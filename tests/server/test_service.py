@@ -53,6 +53,15 @@ def test_bad_value_rejects_whole_batch_and_names_it(
     assert service.assert_values(TARGET)[0].seq == 1  # still serving, no seq gap
 
 
+def test_type_may_be_refined_but_not_changed(service: WorldModelService) -> None:
+    service.assert_values([NewValue("vehicle/x", "type", "Vehicle", 0.0)])
+    assert service.assert_values([NewValue("vehicle/x", "type", "SearchAUV", 1.0)])
+    assert service.entity_class("vehicle/x") == "SearchAUV"
+    with pytest.raises(InvalidKnowledge, match="unrelated class Target"):
+        service.assert_values([NewValue("vehicle/x", "type", "Target", 2.0)])
+    assert service.entity_class("vehicle/x") == "SearchAUV"
+
+
 def test_class_from_store_or_same_batch_and_subclass_domain(service: WorldModelService) -> None:
     service.assert_values([NewValue("vehicle/iauv1", "type", "InspectionAUV", 0.0)])
     # Vehicle-domain property on an InspectionAUV known from the store.
