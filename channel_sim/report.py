@@ -201,6 +201,9 @@ def render_report(rows: Sequence[Mapping[str, Any]], scenario: Scenario, *,
     lines += ["", "Figures: `fig4_time_vs_per.png` (completion time), `fig5_distance_vs_per.png` "
               "(total distance); error bars are one standard deviation.", "",
               "![Fig. 4](fig4_time_vs_per.png)", "", "![Fig. 5](fig5_distance_vs_per.png)", "",
+              "One mission of experiment 2 (its first set, like the paper's Fig. 1): tracks, "
+              "targets by class (marker) and final assignee (colour).", "",
+              "![Fig. 1](fig1_mission.png)", "",
               "## The paper's claims", "", "| claim | test | reproduced | our figures |",
               "|---|---|---|---|"]
     for claim in judge_claims(groups):
@@ -208,6 +211,19 @@ def render_report(rows: Sequence[Mapping[str, Any]], scenario: Scenario, *,
         lines.append(f"| {claim.text} | {claim.test} | {mark} | {claim.evidence} |")
     lines.append("")
     return "\n".join(lines)
+
+
+def write_mission_figure(out_dir: str | Path, scenario: Scenario, *, seed: int, method: str,
+                         targets: int) -> Path:
+    """Fig. 1 of the paper: one mission's tracks and targets, re-run from its seed."""
+    from channel_sim.mission_sim import MissionConfig, run_mission
+    from channel_sim.plotting import plot_mission
+
+    result = run_mission(MissionConfig(scenario, seed=seed, method=method, targets=targets,
+                                       per=0.0))
+    return plot_mission(Path(out_dir) / "fig1_mission.png", area_side_m=scenario.area_side_m,
+                        tracks=result.tracks, targets=result.targets, assignees=result.assignees,
+                        title=f"Mission execution: {method}, {targets} targets, seed {seed}")
 
 
 def write_figures(out_dir: str | Path, rows: Sequence[Mapping[str, Any]]) -> list[Path]:

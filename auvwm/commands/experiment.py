@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the plan and write ``missions.csv``, two figures and ``report.md``."""
     from channel_sim.experiment import ExperimentPlan, run_experiment, write_csv
-    from channel_sim.report import render_report, write_figures
+    from channel_sim.report import render_report, write_figures, write_mission_figure
     from channel_sim.scenario import ScenarioError, load_scenario
 
     try:
@@ -116,6 +116,11 @@ def run(args: argparse.Namespace) -> int:
     wall_s = time.perf_counter() - started
     write_csv(out / "missions.csv", rows)
     figures = write_figures(out, rows)
+    first = next((r for r in rows if r["experiment"] == 2), None)
+    if first is not None:
+        figures.append(write_mission_figure(out, scenario, seed=int(first["seed"]),
+                                            method=str(first["method"]),
+                                            targets=int(first["targets"])))
     command = "auvwm experiment " + " ".join(shlex.quote(a) for a in _argv_tail())
     (out / "report.md").write_text(
         render_report(rows, scenario, wall_s=wall_s, command=command, workers=args.workers),

@@ -81,7 +81,7 @@ def test_experiment_paper_on_a_tiny_plan_writes_csv_figures_and_report(tmp_path:
     assert code == 0
     lines = (out / "missions.csv").read_text().splitlines()
     assert len(lines) == 1 + 2 * 2 + 2
-    for name in ("fig4_time_vs_per.png", "fig5_distance_vs_per.png"):
+    for name in ("fig4_time_vs_per.png", "fig5_distance_vs_per.png", "fig1_mission.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
     report = (out / "report.md").read_text()
     assert "Table I" in report and "Table II" in report and "The paper's claims" in report
