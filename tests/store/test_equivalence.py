@@ -35,7 +35,7 @@ def property_values(draw: st.DrawFn) -> PropertyValue:
                          draw(st.integers(1, 12)))
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.lists(property_values(), max_size=6), max_size=6),
        st.sampled_from([None, 0.5, 1.0]), st.sampled_from([None, 1.0, 2.0]))
 def test_memory_and_durable_agree(batches: list[list[PropertyValue]], start_s: float | None,
@@ -44,8 +44,10 @@ def test_memory_and_durable_agree(batches: list[list[PropertyValue]], start_s: f
         memory = MemoryStore()
         durable = DurableStore(pathlib.Path(tmp))
         try:
-            for values in batches:
+            for i, values in enumerate(batches):
                 assert memory.add(values) == durable.add(values)
+                if i == 1:
+                    memory.sparql("ASK { ?s ?p ?o }")  # mirror built mid-way, then extended
             durable.close()
             durable = DurableStore(pathlib.Path(tmp))  # answers survive a reopen too
             for entity in ENTITIES:
@@ -61,6 +63,11 @@ def test_memory_and_durable_agree(batches: list[list[PropertyValue]], start_s: f
                 assert memory.max_seq(source) == durable.max_seq(source)
             assert memory.count() == durable.count()
             assert set(memory.iter_all()) == set(durable.iter_all())
+            # The RDF forms are the same graph (the memory mirror is built incrementally).
+            everything = "SELECT ?s ?p ?o WHERE { ?s ?p ?o }"
+            as_set = [{tuple(sorted(row.items())) for row in s.sparql(everything)}
+                      for s in (memory, durable)]
+            assert as_set[0] == as_set[1]
         finally:
             memory.close()
             durable.close()

@@ -11,14 +11,16 @@ from bisect import bisect_left
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from pyoxigraph import DefaultGraph, Quad, Store
+from pyoxigraph import RdfFormat, Store
 
 from wm_client.model import PropertyValue
 from wm_client.vocabulary import CLASS_NAMES, subclasses
 from wm_server.store import rdf_mapping as rdf
+from wm_server.store import rdf_text
 from wm_server.store.sparql import run_query
 
 _Key = tuple[float, str, int]
+_MIRROR_CHUNK = 20_000  # values per bulk_load into the SPARQL mirror
 
 
 class _History:
@@ -63,6 +65,7 @@ class MemoryStore:
         self._members: dict[str, set[str]] = {}
         self._rdf: Store | None = None
         self._pending: list[PropertyValue] = []
+        self._mirrored_latest: dict[tuple[str, str], PropertyValue] = {}
         self._closed = False
 
     # -- writes -------------------------------------------------------------------
@@ -170,33 +173,35 @@ class MemoryStore:
             return run_query(self._rdf_store(), query)
 
     def _rdf_store(self) -> Store:
-        """The pyoxigraph mirror, built on first use and brought up to date."""
+        """The pyoxigraph mirror, built on first use and brought up to date.
+
+        New values go in as N-Triples text (``bulk_load``, several times faster than a
+        Python object per quad); a superseded latest link is removed, the new one added.
+        """
         if self._rdf is None:
             self._rdf = Store()
             self._pending = list(self._facts.values())
-        if self._pending:
-            quads: list[Quad] = []
-            touched: dict[tuple[str, str], None] = {}
-            for pv in self._pending:
-                quads.extend(rdf.pv_quads(pv))
-                key = (pv.entity, pv.prop)
-                if key not in touched:
-                    touched[key] = None
-                    quads.extend(rdf.attribute_quads(pv.entity, pv.prop))
-            store = self._rdf
-            stale: list[Quad] = []
-            for entity, prop in touched:
-                attr = rdf.attribute_node(entity, prop)
-                stale.extend(store.quads_for_pattern(attr, rdf.LATEST_VALUE, None,
-                                                     DefaultGraph()))
-            for quad in stale:
-                store.remove(quad)
+            self._mirrored_latest = {}
+        store = self._rdf
+        pending, self._pending = self._pending, []
+        for start in range(0, len(pending), _MIRROR_CHUNK):
+            lines: list[str] = []
+            touched: set[tuple[str, str]] = set()
+            for pv in pending[start:start + _MIRROR_CHUNK]:
+                lines.append(rdf_text.pv_lines(pv))
+                touched.add((pv.entity, pv.prop))
             for entity, prop in touched:
                 newest = self._history[entity][prop].values[-1]
-                quads.append(rdf.latest_quad(newest))
-            store.extend(quads)
-            self._pending = []
-        return self._rdf
+                old = self._mirrored_latest.get((entity, prop))
+                if old is None:
+                    lines.append(rdf_text.attribute_lines(entity, prop))
+                elif old is not newest:
+                    store.remove(rdf.latest_quad(old))
+                if old is not newest:
+                    lines.append(rdf_text.latest_line(newest))
+                    self._mirrored_latest[(entity, prop)] = newest
+            store.bulk_load("".join(lines), format=RdfFormat.N_TRIPLES)
+        return store
 
     def size_bytes(self) -> int:
         """Always 0: nothing is on disk."""
@@ -208,6 +213,7 @@ class MemoryStore:
             self._closed = True
             self._rdf = None
             self._pending = []
+            self._mirrored_latest = {}
 
     def _check_open(self) -> None:
         if self._closed:
