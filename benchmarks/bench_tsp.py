@@ -171,12 +171,58 @@ def bench_missions(per: float, n_targets: int, sets: int, base_seed: int) -> Non
     setattr(ms, "Allocator", Allocator)  # noqa: B010
 
 
+def _mission_rows(label: str, per: float, n_targets: int,
+                  seeds: range) -> list[tuple[float, float]]:
+    import channel_sim.mission_sim as ms
+    from channel_sim.scenario import load_scenario
+
+    sc = load_scenario()
+    service_m = sc.inspection_duration_s * sc.inspection_speed_mps
+    setattr(ms, "Allocator",  # noqa: B010 (patching the driver's name on purpose)
+            functools.partial(Allocator, service_m=service_m)
+            if label.endswith("+s") else Allocator)
+    rows = []
+    try:
+        for seed in seeds:
+            res = ms.run_mission(ms.MissionConfig(sc, seed=seed, method=label.split("+")[0],
+                                                  targets=n_targets, per=per))
+            rows.append((res.summary["total_distance_m"], res.summary["completion_time_s"])
+                        if res.completed else (float("nan"), float("nan")))
+    finally:
+        setattr(ms, "Allocator", Allocator)  # noqa: B010
+    return rows
+
+
+def bench_paired(per: float, n_targets: int, seeds: range) -> None:
+    """improved+s minus efficient on the same seeds: mean difference and its standard error."""
+    base = _mission_rows("efficient", per, n_targets, seeds)
+    new = _mission_rows("improved+s", per, n_targets, seeds)
+    pairs = [(b, n) for b, n in zip(base, new, strict=True)
+             if b[0] == b[0] and n[0] == n[0]]  # both completed (not NaN)
+    dd = [n[0] - b[0] for b, n in pairs]
+    dt = [(n[1] - b[1]) / 60.0 for b, n in pairs]
+    k = len(pairs)
+    print(f"== paired, improved+s - efficient, {n_targets} targets, rate {per}, "
+          f"{k}/{len(seeds)} seeds both completed ==")
+    print(f"  distance {statistics.mean(dd):+.1f} m ± {statistics.stdev(dd) / k ** 0.5:.1f} (s.e.)"
+          f", {100 * statistics.mean(dd) / statistics.mean(b[0] for b, _ in pairs):+.1f} %; "
+          f"better in {sum(d < 0 for d in dd)}/{k}")
+    print(f"  time {statistics.mean(dt):+.2f} min ± {statistics.stdev(dt) / k ** 0.5:.2f} (s.e.); "
+          f"faster in {sum(d < 0 for d in dt)}/{k}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer instances")
     parser.add_argument("--missions", action="store_true",
                         help="only the mission-driver comparison (section 4)")
+    parser.add_argument("--paired", type=int, metavar="N", default=0,
+                        help="only a paired improved+s vs efficient comparison on N seeds")
     args = parser.parse_args()
+    if args.paired:
+        bench_paired(0.0, 20, range(1500, 1500 + args.paired))
+        bench_paired(0.8, 10, range(1000, 1000 + args.paired))
+        return
     if args.missions:
         bench_missions(0.0, 20, 10, 1500)
         bench_missions(0.0, 10, 10, 1000)
