@@ -126,8 +126,8 @@ def _print_summary(s: dict[str, Any], wall_s: float, args: argparse.Namespace) -
                   f"(offline optimum {s['optimum_distance_m']:.1f} m, ratio "
                   f"{s['optimum_ratio']:.3f}); the search vehicle {s['search_distance_m']:.1f} m.")
     vehicles = Table(title="Vehicles")
-    for col in ("vehicle", "distance (m)", "inspected", "packets sent", "bytes sent",
-                "packets heard", "classifications held"):
+    for col in ("vehicle", "dist. m", "inspected", "pkts sent", "bytes sent", "pkts heard",
+                "classified"):
         vehicles.add_column(col, justify="right" if col != "vehicle" else "left")
     for v, dist in s["distance_per_vehicle_m"].items():
         link = s["link_by_vehicle"].get(v, {})
