@@ -1,0 +1,294 @@
+# Rule: the daemons' pieces are checked in-process with in-memory world models and fakes;
+# no server processes here. Clocks run fast (a high time scale) instead of sleeping.
+"""Retrying world model, the stepping loop, the mission monitor, and bad daemon options."""
+
+from __future__ import annotations
+
+import io
+import itertools
+import json
+import threading
+import time
+
+import pytest
+
+from auvwm.cli import main
+from auvwm.live.daemon_loop import DaemonStopping, JsonLog, RetryingWorldModel, run_stepper
+from auvwm.live.monitor import MissionMonitor
+from channel_sim.scenario import generate_targets, load_scenario
+from wm_client.api import RequestTimeout, ServerUnreachable
+from wm_client.clock import ManualClock, MissionClock
+from wm_client.interest import Interest
+from wm_client.local import LocalClient
+from wm_client.model import EntityRef, NewValue
+from wm_server.service import WorldModelService
+from wm_server.store.memory import MemoryStore
+
+
+def _log():
+    out = io.StringIO()
+    return JsonLog("test", "v1", out), out
+
+
+class FlakyWM:
+    """Fails the first ``failures`` calls with ``error``, then answers."""
+
+    def __init__(self, failures: int, error: Exception) -> None:
+        self.failures = failures
+        self.error = error
+        self.calls: list[str] = []
+        self.interests: list[tuple[Interest, ...]] = []
+
+    @property
+    def vehicle(self) -> str:
+        return "v1"
+
+    def _maybe_fail(self, op: str) -> None:
+        self.calls.append(op)
+        if self.failures > 0:
+            self.failures -= 1
+            raise self.error
+
+    def stats(self):
+        self._maybe_fail("stats")
+        return {"ok": True}
+
+    def declare_interest(self, interests):
+        self._maybe_fail("declare_interest")
+        self.interests.append(tuple(interests))
+
+    def assert_values(self, values):
+        self._maybe_fail("assert")
+        return []
+
+    def latest(self, entity, prop):
+        self._maybe_fail("latest")
+
+    def history(self, entity, prop, start_s=None, end_s=None):
+        self._maybe_fail("history")
+        return []
+
+    def entities(self, cls):
+        self._maybe_fail("entities")
+        return []
+
+    def sparql(self, query):
+        self._maybe_fail("sparql")
+        return []
+
+
+def test_retrying_world_model_rides_out_an_outage_and_redeclares_interests():
+    log, out = _log()
+    wm = FlakyWM(0, ServerUnreachable("down"))
+    connects: list[int] = []
+
+    def connect():
+        connects.append(1)
+        return wm
+
+    retrying = RetryingWorldModel(connect, "v1", threading.Event(), log, retry_s=0.001,
+                                  max_retry_s=0.002, reconnect_after=2)
+    interests = (Interest("Target"),)
+    retrying.declare_interest(interests)
+    wm.failures = 3  # the server goes away for three calls
+    assert retrying.stats() == {"ok": True}
+    assert wm.interests == [interests, interests]  # declared again once it answered
+    assert retrying.outages == 1 and retrying.retries == 3
+    assert len(connects) == 2  # reconnected after two failures in a row
+    events = [json.loads(line)["event"] for line in out.getvalue().splitlines()]
+    assert events == ["server_unavailable", "server_back"]
+
+
+def test_retrying_world_model_retries_timeouts_and_stops_on_request():
+    log, _ = _log()
+    stop = threading.Event()
+    wm = FlakyWM(10**9, RequestTimeout("slow"))
+    retrying = RetryingWorldModel(lambda: wm, "v1", stop, log, retry_s=0.001, max_retry_s=0.001)
+    threading.Timer(0.05, stop.set).start()
+    with pytest.raises(DaemonStopping):
+        retrying.stats()
+    assert retrying.retries > 1
+
+
+def test_retrying_world_model_does_not_hide_rejections():
+    from wm_client.api import RequestRejected
+
+    log, _ = _log()
+    wm = FlakyWM(1, RequestRejected("bad value"))
+    retrying = RetryingWorldModel(lambda: wm, "v1", threading.Event(), log)
+    with pytest.raises(RequestRejected):
+        retrying.stats()
+
+
+def test_run_stepper_steps_at_requested_mission_times_then_idles():
+    log, out = _log()
+    clock = MissionClock(time.time(), time_scale=2000.0)  # 2000 mission s per wall s
+    stop = threading.Event()
+    seen: list[tuple[float, float]] = []
+
+    def step(now_s, wm):
+        wanted = seen[-1][1] if seen else 0.0
+        next_s = now_s + 25.0 if len(seen) < 8 else float("inf")
+        seen.append((now_s, next_s))
+        assert now_s >= wanted
+        return next_s
+
+    thread = threading.Thread(target=lambda: run_stepper(step, FlakyWM(0, ValueError()),
+                                                          clock, stop, log))
+    thread.start()
+    deadline = time.monotonic() + 10
+    while "behaviour_finished" not in out.getvalue() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    stop.set()
+    thread.join(5)
+    assert not thread.is_alive()
+    assert len(seen) == 9
+    assert all(b[0] >= a[1] for a, b in itertools.pairwise(seen))
+
+
+def test_run_stepper_reports_a_late_start():
+    log, out = _log()
+    clock = MissionClock(time.time() - 100.0, time_scale=1.0)  # mission began 100 s ago
+    stop = threading.Event()
+
+    def step(now_s, wm):
+        stop.set()
+        return now_s + 1.0
+
+    assert run_stepper(step, FlakyWM(0, ValueError()), clock, stop, log) == 1
+    late = [json.loads(x) for x in out.getvalue().splitlines()
+            if json.loads(x)["event"] == "late_start"]
+    assert late and late[0]["late_by_s"] >= 100.0
+
+
+# ----------------------------------------------------------------------------- monitor
+
+
+def _team(targets: int):
+    scenario = load_scenario().with_overrides(targets=targets)
+    truth = generate_targets(scenario, 5)
+    clients = {
+        v: LocalClient(WorldModelService(v, MemoryStore(), clock=ManualClock()))
+        for v in ("sauv1", "iauv1", "iauv2")
+    }
+    return scenario, truth, clients
+
+
+def _classify(client, target: str, by: str, t_s: float) -> None:
+    client.assert_values([
+        NewValue(target, "type", "Target", 0.0),
+        NewValue(target, "classification", "artefact", t_s),
+        NewValue(target, "classifiedBy", EntityRef(f"vehicle/{by}"), t_s),
+    ])
+
+
+def _monitor(scenario, truth, clients, timeout_s, connect=None):
+    log, _ = _log()
+    islands = {v: f"tcp/127.0.0.1:{7000 + i}" for i, v in enumerate(clients)}
+    return MissionMonitor(scenario, truth, islands, connect or clients.__getitem__,
+                          MissionClock(time.time(), 1.0), threading.Event(), log,
+                          timeout_s=timeout_s, poll_s=0.01)
+
+
+def test_monitor_sees_completion_and_summarises():
+    scenario, truth, clients = _team(2)
+    for vehicle, client in clients.items():
+        for k, target in enumerate(truth):
+            by = "iauv1" if k == 0 else "iauv2"
+            if vehicle in ("sauv1", by):
+                _classify(client, target.entity, by, 100.0 + k)
+            else:  # a peer's classification as it arrives over the link: type, then value
+                client.assert_values([NewValue(target.entity, "type", "Target", 0.0),
+                                      NewValue(target.entity, "classification", "natural", 1.0)])
+    clients["iauv2"].assert_values([
+        NewValue("vehicle/iauv2", "type", "InspectionAUV", 0.0),
+        NewValue("vehicle/iauv2", "distanceTravelled_m", 42.5, 90.0)])
+    clients["sauv1"].assert_values([
+        NewValue("task/1", "type", "InspectionTask", 10.0),
+        NewValue("task/1", "assignee", EntityRef("vehicle/iauv2"), 10.0),
+        NewValue("task/1", "assignee", EntityRef("vehicle/iauv1"), 20.0)])
+    summary = _monitor(scenario, truth, clients, timeout_s=1e9).run()
+    assert summary["completed"] is True
+    assert summary["classified_counts"] == {"sauv1": 2, "iauv1": 2, "iauv2": 2}
+    assert summary["inspected_by_vehicle"] == {"iauv1": ["target/1"], "iauv2": ["target/2"]}
+    assert summary["distance_per_vehicle_m"]["iauv2"] == 42.5
+    assert summary["total_distance_m"] is None  # iauv1 never reported a distance
+    assert summary["assignees"] == {"target/1": "iauv1"}
+    assert summary["assignment_history"]["task/1"] == [(10.0, "iauv2"), (20.0, "iauv1")]
+
+
+def test_monitor_times_out_when_a_vehicle_lacks_a_classification():
+    scenario, truth, clients = _team(2)
+    for client in clients.values():
+        _classify(client, truth[0].entity, "iauv1", 10.0)
+    summary = _monitor(scenario, truth, clients, timeout_s=-1.0).run()
+    assert summary["completed"] is False
+    assert summary["classified_counts"] == {"sauv1": 1, "iauv1": 1, "iauv2": 1}
+
+
+def test_monitor_keeps_watching_when_a_server_is_unreachable():
+    scenario, truth, clients = _team(1)
+    attempts = {"iauv2": 0}
+
+    def connect(vehicle):
+        if vehicle == "iauv2" and attempts["iauv2"] < 3:
+            attempts["iauv2"] += 1
+            raise ServerUnreachable("restarting")
+        return clients[vehicle]
+
+    for client in clients.values():
+        _classify(client, truth[0].entity, "iauv1", 10.0)
+    summary = _monitor(scenario, truth, clients, timeout_s=1e9, connect=connect).run()
+    assert summary["completed"] is True
+    assert attempts["iauv2"] == 3
+
+
+def test_monitor_rejects_islands_that_are_not_the_team():
+    scenario, truth, clients = _team(1)
+    log, _ = _log()
+    with pytest.raises(ValueError, match="do not match the scenario's team"):
+        MissionMonitor(scenario, truth, {"sauv1": "tcp/127.0.0.1:1"}, clients.__getitem__,
+                       MissionClock(), threading.Event(), log, timeout_s=1.0)
+
+
+# ----------------------------------------------------------------------------- bad options
+
+EP = "--connect=tcp/127.0.0.1:9"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["vehicle", "--vehicle=zz", "--role=search", EP], "not in the scenario's team"),
+    (["vehicle", "--vehicle=iauv1", "--role=search", EP], "has role 'inspection'"),
+    (["vehicle", "--vehicle=sauv1", "--role=search", EP, "--time-scale=0"], "--time-scale"),
+    (["vehicle", "--vehicle=sauv1", "--role=search", EP, "--targets=0"], "targets"),
+    (["vehicle", "--vehicle=sauv1", "--role=search", EP, "--scenario=/nonexistent.toml"],
+     "cannot read scenario"),
+    (["allocator", "--vehicle=iauv1", EP], "runs on the leader"),
+    (["allocator", "--vehicle=sauv1", EP, "--replan-period-s=-1"], "replan_period_s"),
+    (["monitor", "--island=sauv1=tcp/127.0.0.1:9"], "do not match"),
+    (["monitor", "--island=sauv1"], "VEHICLE=ENDPOINT"),
+    (["monitor"], "give every vehicle"),
+])
+def test_daemons_refuse_bad_options_clearly(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    event = json.loads(err.strip().splitlines()[-1])
+    assert event["event"] == "bad_options"
+    assert message in event["error"]
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["team", "up", "--per=1.5"], "--per must be in [0, 1]"),
+    (["team", "up", "--time-scale=-2"], "--time-scale must be positive"),
+    (["team", "up", "--targets=0"], "--targets must be at least 1"),
+    (["team", "up", "--scenario=/nonexistent.toml"], "is not a file"),
+    (["team", "up", "/nonexistent/compose.yml"], "cannot read"),
+])
+def test_team_up_refuses_bad_flags(capsys, tmp_path, argv, message):
+    assert main([*argv, f"--run-dir={tmp_path}"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_team_status_without_a_team(capsys, tmp_path):
+    assert main(["team", "status", f"--run-dir={tmp_path}"]) == 2
+    assert "no team state" in capsys.readouterr().err
