@@ -106,7 +106,8 @@ class MissionRun:
         }
         self.allocator = Allocator(scenario.leader, check_method(scenario.method),
                                    random.Random(f"allocator:{seed}"),
-                                   replan_period_s=scenario.replan_period_s)
+                                   replan_period_s=scenario.replan_period_s,
+                                   service_m=scenario.inspection_service_m)
         self.leader_wm = LocalClient(self.team.service(scenario.leader))
         self.end_s: float | None = None
         self._allocator_handle: EventHandle | None = None

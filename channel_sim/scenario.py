@@ -101,6 +101,12 @@ class Scenario:
         raise ScenarioError(f"vehicle {vehicle!r} is not in the scenario's team ({known})")
 
     @property
+    def inspection_service_m(self) -> float:
+        """One inspection's duration as distance (duration × inspection speed): the
+        allocator's ``service_m``, so a makespan term can weigh inspection work."""
+        return self.inspection_duration_s * self.inspection_speed_mps
+
+    @property
     def leader(self) -> str:
         """The leader's vehicle id (the search vehicle, as in the paper)."""
         return self.search_vehicle
