@@ -10,7 +10,13 @@ import json
 import sys
 import threading
 
-from auvwm.live.daemon_loop import JsonLog, RetryingWorldModel, install_stop_handlers, run_stepper
+from auvwm.live.daemon_loop import (
+    DaemonStopping,
+    JsonLog,
+    RetryingWorldModel,
+    install_stop_handlers,
+    run_stepper,
+)
 from auvwm.live.options import (
     add_clock_arguments,
     add_scenario_arguments,
@@ -34,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Step the vehicle until SIGINT/SIGTERM; 0 on clean shutdown, 2 on bad options."""
+    from auvwm.live.resume import resume_vehicle
     from channel_sim.scenario import ScenarioError, generate_targets
     from channel_sim.vehicle_sim import build_vehicle
     from wm_client.client import ZenohClient
@@ -64,7 +71,16 @@ def run(args: argparse.Namespace) -> int:
     )
     log("started", role=args.role, method=scenario.method, targets=scenario.targets,
         seed=args.seed, time_scale=clock.time_scale, now_s=round(clock.now_s(), 3))
+    steps = 0
     try:
+        if clock.now_s() > 0.0:  # a restart mid-mission: continue from the server's view
+            try:
+                resumed = resume_vehicle(behaviour, wm, spec.speed_mps, clock.now_s())
+            except DaemonStopping:
+                return 0
+            if resumed:
+                log("resumed", position_m=behaviour.kinematics.position_m,
+                    distance_m=round(behaviour.distance_m, 3))
         steps = run_stepper(behaviour.step, wm, clock, stop, log)
     finally:
         wm.close()

@@ -292,3 +292,29 @@ def test_team_up_refuses_bad_flags(capsys, tmp_path, argv, message):
 def test_team_status_without_a_team(capsys, tmp_path):
     assert main(["team", "status", f"--run-dir={tmp_path}"]) == 2
     assert "no team state" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- resume
+
+
+def test_a_restarted_vehicle_resumes_from_its_last_report():
+    from auvwm.live.resume import resume_vehicle
+    from channel_sim.vehicle_sim import build_vehicle
+
+    scenario, truth, clients = _team(2)
+    spec = next(s for s in scenario.vehicles() if s.vehicle == "iauv1")
+    fresh = build_vehicle(scenario, spec, truth, method="efficient", seed=5)
+    wm = clients["iauv1"]
+    assert resume_vehicle(fresh, wm, spec.speed_mps, 300.0) is False  # nothing to resume
+    assert fresh.position_m == spec.start_m
+    wm.assert_values([
+        NewValue("vehicle/iauv1", "type", "InspectionAUV", 0.0),
+        NewValue("vehicle/iauv1", "position", (12.0, 34.0, 10.0), 290.0),
+        NewValue("vehicle/iauv1", "distanceTravelled_m", 55.5, 290.0),
+    ])
+    again = build_vehicle(scenario, spec, truth, method="efficient", seed=5)
+    assert resume_vehicle(again, wm, spec.speed_mps, 300.0) is True
+    assert again.position_m == (12.0, 34.0, 10.0)
+    assert again.distance_m == 55.5
+    again.step(310.0, wm)  # and the behaviour carries on from there
+    assert again.distance_m >= 55.5
