@@ -6,7 +6,8 @@
 Exact (``n <= EXACT_MAX_TARGETS``): one Held-Karp table per vehicle gives the shortest
 open path from that vehicle's start through every subset of targets; a dynamic
 programme over subsets then picks the partition of the targets among the vehicles with
-the least total (for two vehicles, the best of ``c1[S] + c2[complement of S]``).
+the least total (for two vehicles, the best of ``c1[S] + c2[complement of S]``, one
+vectorised pass; each vehicle beyond the second adds a 3^n submask loop).
 
 LKH (larger ``n``): the standard transformation to one asymmetric TSP. The nodes are
 one copy of each vehicle's start (a depot) and the targets; depot -> target costs the
@@ -102,6 +103,15 @@ def _exact(starts: Sequence[Sequence[float]], targets: Sequence[Sequence[float]]
         prev = best[-1]
         cur = np.full(full + 1, np.inf)
         pick = np.zeros(full + 1, dtype=np.int64)
+        if k == len(starts) - 1:
+            # the last vehicle: only the full set matters, one vectorised pass
+            subs = np.arange(full + 1, dtype=np.int64)
+            values = prev[full ^ subs] + costs[k][subs]
+            pick[full] = int(np.argmin(values))
+            cur[full] = values[pick[full]]
+            best.append(cur)
+            choice.append(pick)
+            continue
         for mask in range(full + 1):
             sub = mask
             while True:

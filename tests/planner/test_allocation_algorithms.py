@@ -94,13 +94,15 @@ def test_offline_optimum_matches_brute_force(m: int, n: int) -> None:
             assert sum(path_lengths_m(starts, targets, plan)) == pytest.approx(plan.total_m)
 
 
-def test_lkh_matches_exact_on_ten_targets() -> None:
-    rng = random.Random(77)
+@pytest.mark.parametrize("n", [10, 14])
+def test_lkh_matches_exact(n: int) -> None:
+    rng = random.Random(77 + n)
     for _ in range(3):
         starts = [(50.0, 50.0, 0.0), (50.0, 50.0, 0.0)]
-        targets = [(rng.uniform(0, 100), rng.uniform(0, 100), 0.0) for _ in range(10)]
-        exact = offline_optimum(starts, targets)
+        targets = [(rng.uniform(0, 100), rng.uniform(0, 100), 0.0) for _ in range(n)]
+        exact = offline_optimum(starts, targets, exact_max_targets=16)
         lkh = offline_optimum(starts, targets, exact_max_targets=0)
+        assert exact.method == "exact"
         assert lkh.total_m == pytest.approx(exact.total_m, rel=1e-4)
 
 
