@@ -92,3 +92,12 @@ def test_greedy_assigns_each_target_when_the_leader_learns_of_it():
         task = "task/" + truth.entity.split("/")[1]
         first = leader.history(task, "assignee")[0]
         assert first.timestamp_s == truth.detect_at_s
+
+
+def test_a_mission_cut_by_its_time_limit_is_not_completed():
+    scenario = load_scenario().with_overrides(targets=3, time_limit_s=150.0)
+    result = run_mission(MissionConfig(scenario, seed=1))
+    s = result.summary
+    assert s["completed"] is False and s["completion_time_s"] is None
+    assert s["end_time_s"] == 150.0
+    assert max(s["classified_counts"].values()) < 3
