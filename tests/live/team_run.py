@@ -122,6 +122,23 @@ class TeamRun:
         assert state is not None
         return ZenohClient(state["servers"][vehicle]["endpoint"], vehicle, timeout_s=5.0)
 
+    def status(self) -> dict[str, Any]:
+        """``auvwm team status --json`` for this team."""
+        done = subprocess.run(
+            [sys.executable, "-m", "auvwm.cli", "team", "status", "--json",
+             "--run-dir", str(self.run_dir)], cwd=ROOT, capture_output=True, text=True,
+            timeout=60, check=True)
+        status: dict[str, Any] = json.loads(done.stdout)
+        return status
+
+    def status_text(self) -> str:
+        """``auvwm team status`` as a person sees it."""
+        done = subprocess.run(
+            [sys.executable, "-m", "auvwm.cli", "team", "status", "--run-dir",
+             str(self.run_dir)], cwd=ROOT, capture_output=True, text=True, timeout=60,
+            check=True)
+        return done.stdout
+
     # ------------------------------------------------------------------ waiting
     def wait_for(self, predicate: Callable[[], Any], timeout_s: float, what: str) -> Any:
         """Poll ``predicate`` until truthy; AssertionError naming ``what`` on timeout."""

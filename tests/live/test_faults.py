@@ -33,6 +33,13 @@ def test_killed_inspection_server_restarts_with_its_store_and_the_mission_comple
             received = _facts(client, "target/1", "targetPosition")
             before = client.stats()["values_stored"]
         assert own and received
+        status = team.status()
+        assert status["launcher_running"] is True
+        for vehicle in ("sauv1", "iauv1", "iauv2"):
+            report = status["servers"][vehicle]
+            assert report["reachable"] is True and report["values_stored"] > 0
+            assert report["peers_heard"], f"{vehicle} heard nobody"
+        assert "server-iauv1" in team.status_text()
         pid = team.service("server-iauv1")["pid"]
         os.kill(pid, signal.SIGKILL)
         restarted = team.wait_for(

@@ -62,6 +62,10 @@ def test_live_mission_completes_and_allocates_like_the_simulator(tmp_path: Path)
         log = team.log_text()
         assert code == 0, team.tail()
         live = team.result()
+        # every daemon shut down cleanly on the launcher's SIGTERM (the monitor had exited 0)
+        services = team.state()["services"]  # type: ignore[index]
+        assert {n: s["exit_code"] for n, s in services.items()} == dict.fromkeys(services, 0)
+        assert all(s["restarts"] == 0 for s in services.values())
     finally:
         team.close()
     # a daemon that came up after the first detection would see a different mission
