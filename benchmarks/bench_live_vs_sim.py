@@ -3,7 +3,7 @@
 """Live vs simulated driver: completion time and inspection distance on the same seeds.
 
     .venv/bin/python benchmarks/bench_live_vs_sim.py [--seeds 10] [--targets 5] [--per 0.2]
-        [--time-scale 60] [--method efficient]
+        [--time-scale 60] [--method efficient] [--scenario FILE]
 
 Each live mission is a fresh `auvwm team up deploy/docker-compose.yml` (3 servers, 3
 vehicles, the allocator, the proxy and the monitor as processes on this machine).
@@ -32,6 +32,8 @@ def live_mission(seed: int, args: argparse.Namespace, work: Path) -> dict[str, A
            "--run-dir", str(run_dir), "--per", str(args.per), "--time-scale",
            str(args.time_scale), "--targets", str(args.targets), "--seed", str(seed),
            "--method", args.method, "--lead-s", str(args.lead_s)]
+    if args.scenario:
+        cmd += ["--scenario", str(Path(args.scenario).resolve())]
     log = work / f"seed{seed}.log"
     started = time.monotonic()
     with log.open("w") as out:
@@ -50,7 +52,7 @@ def sim_mission(seed: int, args: argparse.Namespace) -> dict[str, Any]:
     from channel_sim.mission_sim import MissionConfig, run_mission
     from channel_sim.scenario import load_scenario
 
-    result = run_mission(MissionConfig(load_scenario(), seed=seed, method=args.method,
+    result = run_mission(MissionConfig(load_scenario(args.scenario), seed=seed, method=args.method,
                                        targets=args.targets, per=args.per))
     summary = dict(result.summary)
     summary["assignees"] = dict(result.assignees)
@@ -83,6 +85,7 @@ def main() -> int:
     parser.add_argument("--time-scale", type=float, default=60.0)
     parser.add_argument("--method", default="efficient")
     parser.add_argument("--lead-s", type=float, default=12.0)
+    parser.add_argument("--scenario", default=None, help="scenario TOML (default: paper)")
     parser.add_argument("--wall-timeout-s", type=float, default=240.0)
     args = parser.parse_args()
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))

@@ -16,11 +16,9 @@ COPY auvwm/__init__.py auvwm/__init__.py
 RUN pip install --upgrade pip && pip install .  && pip uninstall -y auvwm
 
 COPY . .
-RUN pip install --no-deps . \
-    && useradd --create-home --uid 10001 auvwm \
-    && mkdir -p /data /results \
-    && chown auvwm:auvwm /data /results
-USER auvwm
+# Runs as root: Compose mounts file secrets (the team key) with the host file's owner and
+# mode, which an unprivileged container user often cannot read.
+RUN pip install --no-deps . && mkdir -p /data /results
 
 # The scenario files are read relative to /app (e.g. scenarios/paper.toml).
 CMD ["auvwm", "--help"]
