@@ -120,6 +120,8 @@ class SearchVehicle(VehicleSim):
 
     def _act(self, now_s: float, wm: WorldModel) -> float:
         found = self.sensor.detect(now_s)
+        # a restarted live daemon does not report again what its world model holds
+        found = [t for t in found if wm.latest(t.entity, "targetPosition") is None]
         if found:
             detector = EntityRef(self.spec.entity)
             values: list[NewValue] = []

@@ -87,3 +87,16 @@ def test_an_inspection_vehicle_without_tasks_never_moves():
     assert iauv.distance_m == 0.0
     assert _value(wm, iauv.spec.entity, "distanceTravelled_m") == 0.0
     assert _value(wm, iauv.spec.entity, "position") == iauv.spec.start_m
+
+
+def test_a_restarted_search_vehicle_does_not_report_known_targets_again():
+    s = load_scenario().with_overrides(targets=4)
+    targets = generate_targets(s, 5)
+    wm = _world()
+    first = build_vehicle(s, s.vehicles()[0], targets, method="efficient", seed=5)
+    _run([(first.step, wm)], 200.0)  # targets 1-3 detected
+    before = len(wm.history("target/1", "targetPosition"))
+    again = build_vehicle(s, s.vehicles()[0], targets, method="efficient", seed=5)
+    _run([(again.step, wm)], 300.0)  # (restarted from its start: the worst case)
+    assert len(wm.history("target/1", "targetPosition")) == before == 1
+    assert len(wm.history("target/4", "targetPosition")) == 1
