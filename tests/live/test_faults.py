@@ -1,7 +1,7 @@
 # Rule: faults are injected the way they happen in the field (a process killed, a link
 # process frozen) into a real local team, and the test checks the team recovers by itself
 # and the mission completes. Waits are conditions with deadlines.
-"""End-to-end fault tests: kill -9 of a server, SIGSTOP of the channel proxy."""
+"""End-to-end fault tests: kill -9 of a server (and of a vehicle), SIGSTOP of the proxy."""
 
 from __future__ import annotations
 
@@ -55,6 +55,11 @@ def test_killed_inspection_server_restarts_with_its_store_and_the_mission_comple
             # it hears its peers again over the link
             team.wait_for(lambda: {"sauv1", "iauv2"} <= set(client.stats()["peers_heard"]),
                           60, "the restarted server to hear both peers")
+        # a vehicle daemon killed too is restarted (on-failure) and resumes where it was
+        vehicle_pid = team.service("vehicle-iauv2")["pid"]
+        os.kill(vehicle_pid, signal.SIGKILL)
+        team.wait_for(lambda: '"vehicle": "iauv2", "event": "resumed"' in team.log_text(), 60,
+                      "vehicle-iauv2 to restart and resume from its last report")
         code = team.wait_exit(timeout_s=100)
         assert code == 0, team.tail()
         result = team.result()
