@@ -85,9 +85,15 @@ class Supervisor:
         self._events.put(("stop", reason))
 
     def install_signal_handlers(self) -> None:
-        """Stop cleanly on SIGINT and SIGTERM (call from the main thread)."""
+        """Stop cleanly on SIGINT and SIGTERM; a second one while stopping kills at once.
+
+        Call from the main thread.
+        """
 
         def handler(signum: int, _frame: object) -> None:
+            if self._stopping:
+                self._kill_all()
+                return
             self.request_stop(f"received {signal.Signals(signum).name}")
 
         signal.signal(signal.SIGINT, handler)
@@ -317,6 +323,12 @@ class Supervisor:
         self.log(f"stopping {proc.svc.name} ({sig_name})")
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.popen.pid, sig)
+
+    def _kill_all(self) -> None:
+        for proc in self._procs.values():
+            if proc.popen is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.popen.pid, signal.SIGKILL)
 
     def _reap(self, proc: _Proc) -> None:
         popen = proc.popen

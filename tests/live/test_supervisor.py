@@ -158,3 +158,63 @@ def test_crashed_service_is_restarted_with_a_new_pid(tmp_path: Path):
     finally:
         sup.request_stop()
         thread.join(timeout=20)
+
+
+def _launch(tmp_path: Path, compose):
+    import subprocess
+    import sys
+
+    import yaml
+
+    path = tmp_path / "compose.yml"
+    path.write_text(yaml.safe_dump(compose))
+    log = (tmp_path / "launcher.log").open("wb")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "auvwm.cli", "team", "up", str(path), "--no-color",
+         "--run-dir", str(tmp_path / "run")],
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    return proc, tmp_path / "launcher.log"
+
+
+def test_team_up_stops_on_sigterm_and_a_second_signal_kills_at_once(tmp_path: Path):
+    import signal
+
+    stubborn = _py("import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN);"
+                   " print('ready', flush=True); time.sleep(120)")
+    proc, log = _launch(tmp_path, {"services": {
+        "a": {"command": stubborn, "stop_grace_period": "60s"},
+        "b": {"command": stubborn, "stop_grace_period": "60s"},
+    }})
+    try:
+        assert _wait_for(lambda: log.read_text().count("| ready") == 2, 30), log.read_text()
+        state = json.loads((tmp_path / "run" / "team.json").read_text())
+        pids = [s["pid"] for s in state["services"].values()]
+        started = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        assert _wait_for(lambda: "stopping a" in log.read_text(), 10)
+        proc.send_signal(signal.SIGTERM)  # impatient: do not wait 60 s
+        assert proc.wait(timeout=20) == 130
+        assert time.monotonic() - started < 15
+        for pid in pids:
+            with pytest.raises(ProcessLookupError):
+                os.kill(pid, 0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_team_up_returns_the_exit_code_of_the_chosen_service(tmp_path: Path):
+    proc, log = _launch(tmp_path, {
+        "x-auvwm": {"exit-code-from": "job"},
+        "services": {
+            "job": {"command": _py("import sys; print('working'); sys.exit(7)"),
+                    "depends_on": {"infra": {"condition": "service_started"}}},
+            "infra": {"command": _py("import time; time.sleep(120)")},
+        }})
+    try:
+        assert proc.wait(timeout=30) == 7
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = log.read_text()
+    assert "job   | working" in text and "infra stopped" in text
