@@ -249,3 +249,15 @@ def test_closed_store_refuses_writes(backend: Backend) -> None:
     with pytest.raises(RuntimeError, match="closed"):
         store.add([pv("target/1", "name", "a", 1.0)])
     store.close()  # closing twice is harmless
+
+
+def test_sparql_refuses_unbounded_results(store: WorldStore,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    from wm_server.store import sparql
+
+    store.add([pv("target/1", "name", str(i), float(i), "sauv1", i + 1) for i in range(5)])
+    monkeypatch.setattr(sparql, "MAX_ROWS", 4)
+    query = "SELECT ?pv WHERE { ?pv a ont:PropertyValue }"
+    with pytest.raises(ValueError, match="more than 4 solutions; add a LIMIT"):
+        store.sparql(query)
+    assert len(store.sparql(query + " LIMIT 4")) == 4

@@ -14,6 +14,8 @@ from wm_client.vocabulary import ENTITY_NS, ONTOLOGY_NS
 from wm_server.store.rdf_mapping import VECTOR, XSD
 
 MAX_QUERY_CHARS = 20_000
+MAX_ROWS = 100_000
+"""A SELECT with more solutions is refused (the reply would be unbounded)."""
 PREFIXES = {
     "ont": ONTOLOGY_NS,
     "id": ENTITY_NS,
@@ -58,9 +60,11 @@ def term_to_python(term: object) -> Any:
     return str(term)
 
 
-def run_query(store: Store, query: str) -> list[dict[str, Any]]:
+def run_query(store: Store, query: str, *, max_rows: int | None = None) -> list[dict[str, Any]]:
     """Run a SELECT (one dict per solution, unbound variables left out) or an ASK
-    (``[{"ask": bool}]``). Raises ValueError for anything else or a bad query."""
+    (``[{"ask": bool}]``). Raises ValueError for anything else, a bad query, or more
+    than ``max_rows`` (default :data:`MAX_ROWS`) solutions."""
+    limit = MAX_ROWS if max_rows is None else max_rows
     if not isinstance(query, str):
         raise ValueError(f"SPARQL query must be a string, not {type(query).__name__}")
     if len(query) > MAX_QUERY_CHARS:
@@ -82,6 +86,8 @@ def run_query(store: Store, query: str) -> list[dict[str, Any]]:
     names = [v.value for v in result.variables]
     rows: list[dict[str, Any]] = []
     for solution in result:
+        if len(rows) >= limit:
+            raise ValueError(f"the query has more than {limit} solutions; add a LIMIT")
         row: dict[str, Any] = {}
         for index, name in enumerate(names):
             term = solution[index]
