@@ -207,7 +207,7 @@ def _server_report(vehicle: str, info: dict[str, str], timeout_s: float) -> dict
 
 
 def _status(args: argparse.Namespace) -> int:
-    from auvwm.live.supervisor import read_state
+    from auvwm.live.state import read_state
 
     run_dir = Path(args.run_dir) if args.run_dir else default_run_dir()
     try:

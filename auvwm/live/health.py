@@ -1,11 +1,13 @@
 # Rule: a health check of the form `auvwm query --connect EP --vehicle V stats` is run
 # in-process (one short Zenoh session) instead of starting a Python interpreter per check:
 # on a 2-core machine the interpreters of a dozen checks slowed the team's start-up.
-"""In-process evaluation of ``auvwm query ... stats`` health checks."""
+"""Running health checks; ``auvwm query ... stats`` ones in-process."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import subprocess
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 
 def query_stats_args(argv: Sequence[str]) -> tuple[str, str, str] | None:
@@ -49,3 +51,18 @@ def stats_ok(endpoint: str, vehicle: str, prefix: str, timeout_s: float) -> bool
     except (WorldModelError, ValueError):
         return False
     return True
+
+
+def run_check(argv: Sequence[str], cwd: Path, env: Mapping[str, str], timeout_s: float) -> bool:
+    """Run one health check: in-process for ``auvwm query ... stats``, else as a process."""
+    query = query_stats_args(argv)
+    if query is not None:
+        return stats_ok(*query, timeout_s=timeout_s)
+    try:
+        done = subprocess.run(
+            list(argv), cwd=cwd, env=dict(env), stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout_s, check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0

@@ -6,7 +6,6 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import queue
 import signal
@@ -17,9 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from auvwm.live.health import query_stats_args, stats_ok
+from auvwm.live.health import run_check
 from auvwm.live.localize import LocalPlan, LocalService
 from auvwm.live.logs import Printer
+from auvwm.live.state import write_state
 
 TEAM_LOG_NAME = "team"
 
@@ -274,7 +274,7 @@ class Supervisor:
         healthy_once = False
         failures = 0
         while not stop.wait(check.interval_s if healthy_once else check.start_interval_s):
-            ok = _run_check(argv, proc.svc, check.timeout_s)
+            ok = run_check(argv, proc.svc.cwd, proc.svc.env, check.timeout_s)
             if stop.is_set():
                 return
             if ok:
@@ -373,29 +373,5 @@ class Supervisor:
         }
 
     def _write_state(self) -> None:
-        if self.state_path is None:
-            return
-        tmp = self.state_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.snapshot(), indent=1), encoding="utf-8")
-        os.replace(tmp, self.state_path)
-
-
-def _run_check(argv: tuple[str, ...], svc: LocalService, timeout_s: float) -> bool:
-    query = query_stats_args(argv)
-    if query is not None:
-        return stats_ok(*query, timeout_s=timeout_s)
-    try:
-        done = subprocess.run(
-            list(argv), cwd=svc.cwd, env=dict(svc.env), stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout_s, check=False,
-        )
-    except (OSError, subprocess.TimeoutExpired):
-        return False
-    return done.returncode == 0
-
-
-def read_state(path: Path) -> dict[str, Any]:
-    """Load a state file written by a running (or finished) ``auvwm team up``."""
-    state: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    return state
-
+        if self.state_path is not None:
+            write_state(self.state_path, self.snapshot())

@@ -76,3 +76,37 @@ def test_paths_map_to_run_dir_and_secrets_are_generated_once(tmp_path: Path):
     (tmp_path / "k.key").write_text("00" * 16)
     argv = localize(project, run, workdir=tmp_path).services["a"].argv
     assert argv[5] == str((tmp_path / "k.key").resolve())
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (("/py", "-m", "auvwm.cli", "query", "--connect", "tcp/127.0.0.1:5", "--vehicle", "v",
+      "stats"), ("tcp/127.0.0.1:5", "v", "auvwm")),
+    (("/py", "-m", "auvwm.cli", "query", "--connect=tcp/127.0.0.1:5", "--vehicle=v",
+      "--prefix=p", "stats"), ("tcp/127.0.0.1:5", "v", "p")),
+    (("/py", "-m", "auvwm.cli", "query", "--connect", "tcp/127.0.0.1:5", "stats"), None),
+    (("/py", "-m", "auvwm.cli", "query", "--connect", "e", "--vehicle", "v", "latest"), None),
+    (("/py", "-m", "auvwm.cli", "query", "--connect", "e", "--vehicle", "v", "--x", "1",
+      "stats"), None),
+    (("/py", "-m", "other", "query", "--connect", "e", "--vehicle", "v", "stats"), None),
+    (("sh", "-c", "exit 0"), None),
+])
+def test_which_health_checks_run_in_process(argv, expected):
+    from auvwm.live.health import query_stats_args
+
+    assert query_stats_args(argv) == expected
+
+
+def test_process_health_checks_report_exit_codes(tmp_path: Path):
+    from auvwm.live.health import run_check
+
+    assert run_check((sys.executable, "-c", "pass"), tmp_path, {}, 10.0) is True
+    assert run_check((sys.executable, "-c", "raise SystemExit(1)"), tmp_path, {}, 10.0) is False
+    assert run_check(("/nonexistent/binary",), tmp_path, {}, 10.0) is False
+    assert run_check((sys.executable, "-c", "import time; time.sleep(5)"), tmp_path, {},
+                     0.2) is False
+    # an in-process stats check against a port where nothing listens
+    from auvwm.live.localize import free_port
+
+    argv = (sys.executable, "-m", "auvwm.cli", "query", "--connect",
+            f"tcp/127.0.0.1:{free_port()}", "--vehicle", "v1", "stats")
+    assert run_check(argv, tmp_path, {}, 2.0) is False
