@@ -47,9 +47,16 @@ def batch(index: int, size: int = BATCH_SIZE) -> list[PropertyValue]:
     return out
 
 
-def writer_main(data_dir: str, batches: int) -> None:
-    """Write ``batches`` batches, acking each on stdout after add() returns."""
-    store = DurableStore(pathlib.Path(data_dir))
+def writer_main(data_dir: str, batches: int, hold_indexer: bool = False) -> None:
+    """Write ``batches`` batches, acking each on stdout after add() returns.
+
+    ``hold_indexer`` keeps the background indexer from ever running, so every acked
+    batch exists only in the write-ahead log when the kill lands."""
+    if hold_indexer:
+        store = DurableStore(pathlib.Path(data_dir), max_backlog=10**9)
+        store._indexer.lock.acquire()
+    else:
+        store = DurableStore(pathlib.Path(data_dir))
     start = store.max_seq("sauv1") // BATCH_SIZE
     for index in range(start, start + batches):
         store.add(batch(index))
@@ -71,12 +78,13 @@ class CrashResult:
 
 
 def run_trial(data_dir: pathlib.Path, rng: random.Random, *, max_acks: int = 40,
-              timeout_s: float = 60.0) -> CrashResult:
+              timeout_s: float = 60.0, hold_indexer: bool = False) -> CrashResult:
     """Start a writer, kill -9 it after a random number of acks, reopen and check."""
     kill_after = rng.randint(1, max_acks)
     env = dict(os.environ, PYTHONPATH=str(REPO))
     child = subprocess.Popen(
-        [sys.executable, "-m", "tests.store.crash_writer", str(data_dir), "100000"],
+        [sys.executable, "-m", "tests.store.crash_writer", str(data_dir), "100000",
+         "hold" if hold_indexer else "index"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env,
     )
     acked: list[int] = []
@@ -103,8 +111,8 @@ def run_trial(data_dir: pathlib.Path, rng: random.Random, *, max_acks: int = 40,
 
 
 def check_store(data_dir: pathlib.Path, acked: list[int], running: bool) -> CrashResult:
-    """Reopen and count lost acked values, partial PropertyValue nodes, wrong latests."""
-    partial = _partial_nodes(data_dir / "rdf")
+    """Reopen (which replays the write-ahead log) and count lost acked values and wrong
+    latests; after closing, count partial PropertyValue nodes in the RDF store itself."""
     store = DurableStore(data_dir)
     try:
         lost = 0
@@ -122,6 +130,7 @@ def check_store(data_dir: pathlib.Path, acked: list[int], running: bool) -> Cras
         count = store.count()
     finally:
         store.close()
+    partial = _partial_nodes(data_dir / "rdf")
     return CrashResult(len(acked), count, lost, partial, wrong, running)
 
 
@@ -130,19 +139,15 @@ def _partial_nodes(rdf_dir: pathlib.Path) -> int:
     raw = Store(str(rdf_dir))
     try:
         subjects: set[NamedNode] = set()
-        for predicate in (rdf.OF_ATTRIBUTE, rdf.HAS_VALUE, rdf.HAS_TIMESTAMP, rdf.HAS_SOURCE,
-                          rdf.HAS_SEQUENCE):
+        for predicate in rdf.PV_PREDICATES:
             for quad in raw.quads_for_pattern(None, predicate, None, DefaultGraph()):
                 if isinstance(quad.subject, NamedNode):
                     subjects.add(quad.subject)
-        for quad in raw.quads_for_pattern(None, rdf.RDF_TYPE, rdf.PROPERTY_VALUE, DefaultGraph()):
-            if isinstance(quad.subject, NamedNode):
-                subjects.add(quad.subject)
         bad = 0
         for subject in subjects:
             quads = list(raw.quads_for_pattern(subject, None, None, DefaultGraph()))
             try:
-                complete = rdf.pv_from_quads(quads) is not None
+                complete = rdf.pv_from_quads(subject, quads) is not None
             except ValueError:
                 complete = False
             if not complete or len(quads) < rdf.PV_QUAD_COUNT:
@@ -153,4 +158,4 @@ def _partial_nodes(rdf_dir: pathlib.Path) -> int:
 
 
 if __name__ == "__main__":
-    writer_main(sys.argv[1], int(sys.argv[2]))
+    writer_main(sys.argv[1], int(sys.argv[2]), len(sys.argv) > 3 and sys.argv[3] == "hold")

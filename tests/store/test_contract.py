@@ -149,12 +149,13 @@ def test_sparql_select_and_ask(store: WorldStore) -> None:
         pv("target/1", "classification", "debris", 3.0, "iauv1", 2),
     ])
     rows = store.sparql(
-        "SELECT ?v ?t ?seq WHERE { ?a ont:aboutEntity <https://w3id.org/auvwm/id/target/1> ;"
+        "SELECT ?v ?t ?pv WHERE { ?a ont:aboutEntity <https://w3id.org/auvwm/id/target/1> ;"
         " ont:aboutProperty ont:classification ; ont:latestValue ?pv ."
-        " ?pv ont:hasValue ?v ; ont:hasTimestamp ?t ; ont:hasSequence ?seq }")
-    assert rows == [{"v": "debris", "t": 3.0, "seq": 2}]
-    rows = store.sparql("SELECT ?pv ?t WHERE { ?pv a ont:PropertyValue ; ont:hasTimestamp ?t ;"
-                        " ont:hasSource id:vehicle\\/iauv1 } ORDER BY ?t")
+        " ?pv ont:hasValue ?v ; ont:hasTimestamp ?t }")
+    assert rows == [{"v": "debris", "t": 3.0, "pv": "https://w3id.org/auvwm/id/pv/iauv1/2"}]
+    # A PropertyValue's IRI names its source and seq: values from one vehicle.
+    rows = store.sparql("SELECT ?pv ?t WHERE { ?pv ont:ofAttribute ?a ; ont:hasTimestamp ?t ."
+                        " FILTER(STRSTARTS(STR(?pv), STR(id:pv\\/iauv1\\/))) } ORDER BY ?t")
     assert [r["t"] for r in rows] == [2.0, 3.0]
     assert rows[0]["pv"] == "https://w3id.org/auvwm/id/pv/iauv1/1"
     assert store.sparql("ASK { ?e a ont:Entity }") == [{"ask": True}]
@@ -168,7 +169,7 @@ def test_sparql_select_and_ask(store: WorldStore) -> None:
 
 
 def test_sparql_sees_later_writes(store: WorldStore) -> None:
-    count = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv a ont:PropertyValue }"
+    count = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv ont:ofAttribute ?a }"
     assert store.sparql(count) == [{"n": 0}]
     store.add([pv("target/1", "name", "a", 1.0, seq=1)])
     assert store.sparql(count) == [{"n": 1}]
@@ -257,7 +258,7 @@ def test_sparql_refuses_unbounded_results(store: WorldStore,
 
     store.add([pv("target/1", "name", str(i), float(i), "sauv1", i + 1) for i in range(5)])
     monkeypatch.setattr(sparql, "MAX_ROWS", 4)
-    query = "SELECT ?pv WHERE { ?pv a ont:PropertyValue }"
+    query = "SELECT ?pv WHERE { ?pv ont:ofAttribute ?a }"
     with pytest.raises(ValueError, match="more than 4 solutions; add a LIMIT"):
         store.sparql(query)
     assert len(store.sparql(query + " LIMIT 4")) == 4

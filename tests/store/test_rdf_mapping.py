@@ -34,7 +34,7 @@ def test_text_and_quads_write_the_same_triples() -> None:
     assert set(from_text) == set(from_quads)
     for pv in values:
         node = rdf.pv_node(pv.source, pv.seq)
-        assert rdf.pv_from_quads(from_text.quads_for_pattern(node, None, None)) == pv
+        assert rdf.pv_from_quads(node, from_text.quads_for_pattern(node, None, None)) == pv
 
 
 def test_type_values_assert_all_superclasses() -> None:
@@ -63,6 +63,9 @@ def test_malformed_terms_are_refused() -> None:
     with pytest.raises(ValueError, match="datatype"):
         rdf.term_value(Literal("1", datatype=NamedNode("https://example.org/dt")))
     node = rdf.pv_node("sauv1", 1)
-    partial = rdf.pv_quads(PropertyValue("target/1", "name", "a", 1.0, "sauv1", 1))[:4]
-    assert rdf.pv_from_quads(partial) is None
+    partial = rdf.pv_quads(PropertyValue("target/1", "name", "a", 1.0, "sauv1", 1))[:2]
+    assert rdf.pv_from_quads(node, partial) is None
+    with pytest.raises(ValueError, match="not a PropertyValue IRI"):
+        rdf.pv_key(NamedNode("https://w3id.org/auvwm/id/pv/sauv1/x"))
+    assert rdf.pv_key(rdf.pv_node("odd id/ü", 12)) == ("odd id/ü", 12)
     assert str(node).startswith("<https://w3id.org/auvwm/id/pv/")

@@ -1,14 +1,17 @@
-# Rule: the durable WorldStore. Every add() is one pyoxigraph transaction (one SPARQL
-# update that inserts the batch's quads, its new latest links and max-seq records and
-# deletes the superseded ones), so a crash never leaves a partial PropertyValue and loses
-# no acked write. open() still resolves duplicate links, should any exist (newest wins).
-"""DurableStore: PropertyValues in a pyoxigraph (RocksDB) store in a directory."""
+# Rule: the durable WorldStore. add() appends the batch to a checksummed write-ahead log
+# (one write) and updates the in-memory indexes, so an acked value survives kill -9; a
+# background indexer moves logged batches into pyoxigraph in large bulk loads plus one
+# transaction for the latest links, and the log is replayed at open. Every read sees
+# every acked value: history and contains merge the not-yet-indexed batches, SPARQL and
+# full scans first index them. The backlog is bounded, so indexing keeps up on average.
+"""DurableStore: PropertyValues in a write-ahead log and a pyoxigraph (RocksDB) store."""
 
 from __future__ import annotations
 
 import os
 import pathlib
 import threading
+from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -17,33 +20,57 @@ from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, QuerySolutions, S
 from wm_client.model import PropertyValue
 from wm_client.vocabulary import CLASS_NAMES, subclasses
 from wm_server.store import rdf_mapping as rdf
-from wm_server.store import rdf_text
+from wm_server.store.indexer import Indexer
 from wm_server.store.sparql import PREFIXES, run_query
+from wm_server.store.wal import Position, WriteAheadLog, encode_batch
 
 _DEFAULT = DefaultGraph()
-_PV_TYPE_COUNT = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv a ont:PropertyValue }"
+_PV_COUNT = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv ont:ofAttribute ?a }"
+MAX_BACKLOG = 60_000
+"""add() waits while more than this many logged values are not yet in the RDF store."""
 
 
 class DurableStore:
-    """A WorldStore on disk under ``data_dir`` (created if missing).
+    """A WorldStore on disk under ``data_dir`` (created if missing): ``DIR/wal`` holds the
+    write-ahead log, ``DIR/rdf`` the pyoxigraph store.
 
     Latest values, the class of each entity and the highest seq per source are kept in
     memory (one entry per Attribute/entity/source) and rebuilt at open from the stored
-    ``ont:latestValue`` links and ``ont:maxSequence`` records, so opening does not scan
-    the history. History and ``contains`` read the RDF store directly.
+    ``ont:latestValue`` links, ``ont:maxSequence`` records and the log's unindexed tail,
+    so opening does not scan the history. ``max_backlog`` bounds how many acked values
+    may wait for the indexer (``background=False`` indexes inside add(), for tests).
     """
 
-    def __init__(self, data_dir: pathlib.Path | str) -> None:
+    def __init__(self, data_dir: pathlib.Path | str, *, max_backlog: int = MAX_BACKLOG,
+                 background: bool = True) -> None:
         self.data_dir = pathlib.Path(data_dir)
         self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.max_backlog = max_backlog
         self._lock = threading.RLock()
+        self._changed = threading.Condition(self._lock)
         self._store: Store | None = Store(str(self.data_dir / "rdf"))
         self._latest: dict[str, dict[str, PropertyValue]] = {}
         self._max_seq: dict[str, int] = {}
         self._class_of: dict[str, str] = {}
         self._members: dict[str, set[str]] = {}
         self._count: int | None = None
+        # Logged batches not yet in the RDF store, oldest first, and their keys.
+        self._pending: deque[tuple[Position, list[PropertyValue]]] = deque()
+        self._pending_keys: set[tuple[str, int]] = set()
+        self._pending_count = 0
+        self._indexer = Indexer(self._store)
         self._load_indexes()
+        self._wal = WriteAheadLog(self.data_dir / "wal")
+        for record in self._wal.replay():
+            self._queue(record.end, record.values)
+            for pv in record.values:
+                self._note(pv)
+        self._stop = False
+        self._thread: threading.Thread | None = None
+        if background:
+            self._thread = threading.Thread(target=self._run_indexer, name="store-indexer",
+                                            daemon=True)
+            self._thread.start()
 
     # -- opening ------------------------------------------------------------------
 
@@ -69,6 +96,7 @@ class DurableStore:
                     stale.append(quad)
             if best is not None:
                 self._set_latest(best[0])
+                self._indexer.linked[(best[0].entity, best[0].prop)] = best[0]
         seqs: dict[str, list[Quad]] = {}
         for quad in store.quads_for_pattern(None, rdf.MAX_SEQUENCE, None, rdf.META_GRAPH):
             if isinstance(quad.subject, NamedNode):
@@ -77,16 +105,18 @@ class DurableStore:
             ordered = sorted(seq_quads, key=_seq_of)
             self._max_seq[source] = _seq_of(ordered[-1])
             stale.extend(ordered[:-1])
+        self._indexer.recorded_max_seq.update(self._max_seq)
         for quad in stale:
             store.remove(quad)
 
     # -- writes -------------------------------------------------------------------
 
     def add(self, values: Iterable[PropertyValue]) -> int:
-        """Store the values not yet held, in one transaction; returns how many were new.
+        """Store the values not yet held; returns how many were new.
 
-        When this returns the batch survives a process crash (not a power loss: the
-        commit is not fsync'ed; call :meth:`flush` at checkpoints)."""
+        When this returns the batch is in the write-ahead log and survives a process
+        crash (not a power loss: nothing is fsync'ed; call :meth:`flush` at checkpoints).
+        Waits while the indexer is more than ``max_backlog`` values behind."""
         with self._lock:
             store = self._db
             batch: dict[tuple[str, int], PropertyValue] = {}
@@ -101,41 +131,33 @@ class DurableStore:
                 batch[fact] = pv
             if not batch:
                 return 0
-            insert: list[str] = []
-            newest: dict[tuple[str, str], PropertyValue] = {}
-            seqs: dict[str, int] = {}
-            for pv in batch.values():
-                insert.append(rdf_text.pv_lines(pv))
-                key = (pv.entity, pv.prop)
-                current = newest.get(key)
-                if current is None:
-                    current = self._latest.get(pv.entity, {}).get(pv.prop)
-                    if current is None:
-                        insert.append(rdf_text.attribute_lines(pv.entity, pv.prop))
-                if current is None or rdf.sort_key(pv) > rdf.sort_key(current):
-                    newest[key] = pv
-                elif key not in newest:
-                    newest[key] = current
-                if pv.seq > seqs.get(pv.source, self._max_seq.get(pv.source, 0)):
-                    seqs[pv.source] = pv.seq
-            delete: list[str] = []
-            for (entity, prop), pv in newest.items():
-                old = self._latest.get(entity, {}).get(prop)
-                if old is not pv:
-                    insert.append(rdf_text.latest_line(pv))
-                    if old is not None:
-                        delete.append(rdf_text.latest_line(old))
-            insert_meta = [rdf_text.max_seq_line(src, seq) for src, seq in seqs.items()]
-            delete_meta = [rdf_text.max_seq_line(src, self._max_seq[src])
-                           for src in seqs if src in self._max_seq]
-            # The one transaction: after it returns the whole batch is stored.
-            store.update(rdf_text.batch_update(delete, delete_meta, insert, insert_meta))
-            for pv in newest.values():
-                self._set_latest(pv)
-            self._max_seq.update(seqs)
+            new = list(batch.values())
+            record = encode_batch(new)  # raises TypeError on a bad value: nothing stored
+            self._wait_for_room()
+            end = self._wal.append(record)
+            self._queue(end, new)
+            for pv in new:
+                self._note(pv)
             if self._count is not None:
-                self._count += len(batch)
-            return len(batch)
+                self._count += len(new)
+            self._changed.notify_all()
+        if self._thread is None:
+            with self._indexer.lock:
+                self._index_all()
+        return len(new)
+
+    def _queue(self, end: Position, values: list[PropertyValue]) -> None:
+        self._pending.append((end, values))
+        self._pending_keys.update((pv.source, pv.seq) for pv in values)
+        self._pending_count += len(values)
+
+    def _note(self, pv: PropertyValue) -> None:
+        key = rdf.sort_key(pv)
+        current = self._latest.get(pv.entity, {}).get(pv.prop)
+        if current is None or key > rdf.sort_key(current):
+            self._set_latest(pv)
+        if pv.seq > self._max_seq.get(pv.source, 0):
+            self._max_seq[pv.source] = pv.seq
 
     def _set_latest(self, pv: PropertyValue) -> None:
         self._latest.setdefault(pv.entity, {})[pv.prop] = pv
@@ -147,9 +169,60 @@ class DurableStore:
                 self._class_of[pv.entity] = pv.value
                 self._members.setdefault(pv.value, set()).add(pv.entity)
 
+    def _wait_for_room(self) -> None:
+        while self._pending_count > self.max_backlog and self._thread is not None:
+            self._check_indexer()
+            self._changed.wait(1.0)
+        self._check_indexer()
+
+    def _check_indexer(self) -> None:
+        if self._indexer.error is not None:
+            raise RuntimeError(f"the store's indexer failed: {self._indexer.error!r}")
+
+    # -- indexing -----------------------------------------------------------------
+
+    def _run_indexer(self) -> None:
+        while True:
+            with self._lock:
+                while not self._pending and not self._stop:
+                    self._changed.wait()
+                if self._stop:
+                    return
+            try:
+                self._index_round()
+            except Exception as exc:  # disk full, a bug: add() reports it from now on
+                with self._lock:
+                    self._indexer.error = exc
+                    self._changed.notify_all()
+                return
+
+    def _index_round(self) -> bool:
+        """Index the oldest pending batches (up to a round's worth); False if none."""
+        with self._indexer.lock:
+            with self._lock:
+                chunks = self._indexer.take(self._pending)
+            if not chunks:
+                return False
+            self._indexer.index([pv for _end, values in chunks for pv in values])
+            with self._lock:
+                self._wal.checkpoint(chunks[-1][0])
+                for _end, values in chunks:
+                    self._pending.popleft()
+                    self._pending_keys.difference_update((pv.source, pv.seq) for pv in values)
+                    self._pending_count -= len(values)
+                self._changed.notify_all()
+            return True
+
+    def _index_all(self) -> None:
+        """Index every pending batch now (in the caller's thread)."""
+        self._check_indexer()
+        while self._index_round():
+            pass
+
     def flush(self) -> None:
-        """Force the written data to disk (a power-loss checkpoint)."""
+        """Force the log and the RDF store to disk (a power-loss checkpoint)."""
         with self._lock:
+            self._wal.sync()
             self._db.flush()
 
     # -- reads --------------------------------------------------------------------
@@ -161,16 +234,21 @@ class DurableStore:
             raise RuntimeError(f"the store at {self.data_dir} is closed")
         return store
 
-    @staticmethod
-    def _contains(store: Store, source: str, seq: int) -> bool:
-        return Quad(rdf.pv_node(source, seq), rdf.RDF_TYPE, rdf.PROPERTY_VALUE, _DEFAULT) in store
+    def _contains(self, store: Store, source: str, seq: int) -> bool:
+        # Pending first: a batch leaves it only after it is in the RDF store.
+        if (source, seq) in self._pending_keys:
+            return True
+        node = rdf.pv_node(source, seq)
+        return next(iter(store.quads_for_pattern(node, rdf.OF_ATTRIBUTE, None, _DEFAULT)),
+                    None) is not None
 
     def _read_pv(self, node: NamedNode) -> PropertyValue | None:
-        return rdf.pv_from_quads(self._db.quads_for_pattern(node, None, None, _DEFAULT))
+        return rdf.pv_from_quads(node, self._db.quads_for_pattern(node, None, None, _DEFAULT))
 
     def contains(self, source: str, seq: int) -> bool:
         """True if the PropertyValue (source, seq) is stored."""
-        return self._contains(self._db, source, seq)
+        with self._lock:
+            return self._contains(self._db, source, seq)
 
     def latest(self, entity: str, prop: str) -> PropertyValue | None:
         """Newest value of the Attribute by (timestamp_s, source, seq), from memory."""
@@ -181,27 +259,42 @@ class DurableStore:
         self, entity: str, prop: str, start_s: float | None = None, end_s: float | None = None
     ) -> list[PropertyValue]:
         """Values of the Attribute with ``start_s <= timestamp_s <= end_s``, oldest first
-        (one SPARQL query; the time filter runs inside the store)."""
-        store = self._db
+        (one SPARQL query, the time filter inside the store, plus unindexed batches)."""
+        with self._lock:
+            store = self._db
+            found: dict[tuple[str, int], PropertyValue] = {}
+            for _end, values in self._pending:  # before the RDF read (see _contains)
+                for pv in values:
+                    if pv.entity == entity and pv.prop == prop and (
+                            start_s is None or pv.timestamp_s >= start_s) and (
+                            end_s is None or pv.timestamp_s <= end_s):
+                        found[(pv.source, pv.seq)] = pv
+        for pv in self._rdf_history(store, entity, prop, start_s, end_s):
+            found[(pv.source, pv.seq)] = pv
+        return sorted(found.values(), key=rdf.sort_key)
+
+    @staticmethod
+    def _rdf_history(store: Store, entity: str, prop: str, start_s: float | None,
+                     end_s: float | None) -> list[PropertyValue]:
         filters = []
         if start_s is not None:
             filters.append(f'?t >= "{float(start_s)!r}"^^xsd:double')
         if end_s is not None:
             filters.append(f'?t <= "{float(end_s)!r}"^^xsd:double')
         where = f"FILTER({' && '.join(filters)})" if filters else ""
-        query = (f"SELECT ?v ?t ?src ?seq WHERE {{ ?pv ont:ofAttribute "
+        query = (f"SELECT ?pv ?v ?t WHERE {{ ?pv ont:ofAttribute "
                  f"<{rdf.attribute_node(entity, prop).value}> ; ont:hasValue ?v ; "
-                 f"ont:hasTimestamp ?t ; ont:hasSource ?src ; ont:hasSequence ?seq . {where} }}")
+                 f"ont:hasTimestamp ?t . {where} }}")
         solutions = store.query(query, prefixes=PREFIXES)
         if not isinstance(solutions, QuerySolutions):
             raise RuntimeError("a SELECT query did not return solutions")  # our own bug
         out: list[PropertyValue] = []
         for row in solutions:
-            t, src, seq = row[1], row[2], row[3]
-            if isinstance(t, Literal) and isinstance(src, NamedNode) and isinstance(seq, Literal):
-                out.append(PropertyValue(entity, prop, rdf.term_value(row[0]), float(t.value),
-                                         rdf.source_of(src), int(seq.value)))
-        out.sort(key=rdf.sort_key)
+            node, t = row[0], row[2]
+            if isinstance(node, NamedNode) and isinstance(t, Literal):
+                source, seq = rdf.pv_key(node)
+                out.append(PropertyValue(entity, prop, rdf.term_value(row[1]), float(t.value),
+                                         source, seq))
         return out
 
     def entity_class(self, entity: str) -> str | None:
@@ -227,46 +320,32 @@ class DurableStore:
         return self._max_seq.get(source, 0)
 
     def iter_all(self) -> Iterator[PropertyValue]:
-        """Every stored PropertyValue, streamed from disk in one scan of the default graph.
-
-        The scan yields each subject's quads together (subject-ordered index); a group
-        that is not a complete PropertyValue is looked up directly, so the result does
-        not depend on that order.
-        """
-        store = self._db
-        looked_up: set[NamedNode] = set()
-        group: list[Quad] = []
-        subject: object = None
-        for quad in store.quads_for_pattern(None, None, None, _DEFAULT):
-            if quad.subject != subject:
-                yield from self._decode_group(subject, group, looked_up)
-                subject = quad.subject
-                group = []
-            group.append(quad)
-        yield from self._decode_group(subject, group, looked_up)
-
-    def _decode_group(self, subject: object, group: list[Quad],
-                      looked_up: set[NamedNode]) -> Iterator[PropertyValue]:
-        if not isinstance(subject, NamedNode) or not subject.value.startswith(rdf.PV_PREFIX):
-            return
-        value = rdf.pv_from_quads(group)
-        if value is None and subject not in looked_up:
-            looked_up.add(subject)
-            value = self._read_pv(subject)
-        if value is not None:
-            yield value
+        """Every stored PropertyValue: pending batches are indexed first, then the default
+        graph is streamed from disk in one scan (see :meth:`Indexer.scan`)."""
+        with self._indexer.lock:
+            self._index_all()
+            scan = self._indexer.scan()
+        return scan
 
     def count(self) -> int:
         """How many PropertyValues are stored (counted once, then kept up to date)."""
-        with self._lock:
+        with self._indexer.lock, self._lock:
             if self._count is None:
-                rows = run_query(self._db, _PV_TYPE_COUNT)
+                self._index_all()
+                rows = run_query(self._db, _PV_COUNT)
                 self._count = int(rows[0]["n"])
             return self._count
 
     def sparql(self, query: str) -> list[dict[str, Any]]:
-        """Read-only SELECT/ASK over the default graph (see ``wm_server.store.sparql``)."""
-        return run_query(self._db, query)
+        """Read-only SELECT/ASK over the default graph (see ``wm_server.store.sparql``),
+        after indexing every acked value."""
+        with self._indexer.lock:
+            self._index_all()
+            return run_query(self._db, query)
+
+    def backlog(self) -> int:
+        """How many acked values are not yet in the RDF store."""
+        return self._pending_count
 
     def size_bytes(self) -> int:
         """Bytes of all files under the data directory."""
@@ -280,14 +359,28 @@ class DurableStore:
         return total
 
     def close(self) -> None:
-        """Flush and release the store (and its directory lock); idempotent."""
+        """Index the backlog, flush and release the store (and its directory lock);
+        idempotent."""
+        thread = self._thread
         with self._lock:
-            if self._store is not None:
-                self._store.flush()
+            if self._store is None:
+                return
+            self._stop = True
+            self._changed.notify_all()
+        if thread is not None:
+            thread.join()
+        with self._indexer.lock, self._lock:
+            try:
+                if self._indexer.error is None:
+                    self._index_all()
+            finally:
+                self._wal.close()
+                self._indexer.release()
+                if self._store is not None:
+                    self._store.flush()
                 self._store = None
 
 
 def _seq_of(quad: Quad) -> int:
     obj = quad.object
     return int(obj.value) if isinstance(obj, Literal) else 0
-

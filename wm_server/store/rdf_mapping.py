@@ -6,29 +6,29 @@
 
 Layout (``ont:`` is ``wm_client.vocabulary.ONTOLOGY_NS``, ``id:`` is ``ENTITY_NS``)::
 
-    id:pv/<source>/<seq>  a ont:PropertyValue ;
+    id:pv/<source>/<seq>                  # the IRI names the fact: source and seq
         ont:ofAttribute   id:attr/<entity>/<prop> ;
         ont:hasValue      <value> ;
-        ont:hasTimestamp  "<timestamp_s>"^^xsd:double ;
-        ont:hasSource     id:vehicle/<source> ;
-        ont:hasSequence   "<seq>"^^xsd:long .
+        ont:hasTimestamp  "<timestamp_s>"^^xsd:double .
     id:attr/<entity>/<prop>  a ont:Attribute ;
         ont:aboutEntity   id:<entity> ;
         ont:aboutProperty ont:<prop> ;
         ont:latestValue   id:pv/<source>/<seq> .      # the newest PropertyValue
     id:<entity> a ont:<Class>, ont:<Superclass>, ... . # from `type` values
 
-Values: bool -> xsd:boolean, int -> xsd:integer, float -> xsd:double, str ->
-xsd:string, EntityRef -> the entity's IRI, vector -> a literal of datatype
-``ont:vector`` whose lexical form is the components' ``repr`` separated by single
-spaces (the empty vector is ``""``). Bookkeeping that is not knowledge (the highest
-sequence number per source) lives in the named graph ``id:meta``.
+Three triples per PropertyValue: its class (``rdfs:domain`` of ``ont:ofAttribute``),
+its source and its sequence number are derivable and not written (the durable store's
+write rate is bound by triples). Values: bool -> xsd:boolean, int -> xsd:integer,
+float -> xsd:double, str -> xsd:string, EntityRef -> the entity's IRI, vector -> a
+literal of datatype ``ont:vector`` whose lexical form is the components' ``repr``
+separated by single spaces (the empty vector is ``""``). Bookkeeping that is not
+knowledge (the highest sequence number per source) lives in the named graph ``id:meta``.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from functools import lru_cache
 from urllib.parse import quote, unquote
 
@@ -113,6 +113,20 @@ def pv_node(source: str, seq: int) -> NamedNode:
     return NamedNode(f"{PV_PREFIX}{_q(source)}/{int(seq)}")
 
 
+def pv_key(node: NamedNode) -> tuple[str, int]:
+    """(source, seq) of a PropertyValue IRI; ValueError if it is not one."""
+    iri = node.value
+    if not iri.startswith(PV_PREFIX):
+        raise ValueError(f"{iri!r} is not a PropertyValue IRI")
+    source, sep, seq = iri[len(PV_PREFIX):].rpartition("/")
+    if not sep or not source:
+        raise ValueError(f"{iri!r} is not a PropertyValue IRI")
+    try:
+        return unquote(source), int(seq)
+    except ValueError:
+        raise ValueError(f"{iri!r} is not a PropertyValue IRI") from None
+
+
 @lru_cache(maxsize=65536)
 def attribute_node(entity: str, prop: str) -> NamedNode:
     """The IRI of the Attribute (entity, prop)."""
@@ -185,19 +199,18 @@ def pv_quads(pv: PropertyValue) -> list[Quad]:
     """
     node = pv_node(pv.source, pv.seq)
     quads = [
-        Quad(node, RDF_TYPE, PROPERTY_VALUE, DEFAULT),
         Quad(node, OF_ATTRIBUTE, attribute_node(pv.entity, pv.prop), DEFAULT),
         Quad(node, HAS_VALUE, value_term(pv.value), DEFAULT),
         Quad(node, HAS_TIMESTAMP, Literal(repr(float(pv.timestamp_s)), datatype=XSD_DOUBLE),
              DEFAULT),
-        Quad(node, HAS_SOURCE, vehicle_node(pv.source), DEFAULT),
-        Quad(node, HAS_SEQUENCE, Literal(str(int(pv.seq)), datatype=XSD_LONG), DEFAULT),
     ]
     quads.extend(type_quads(pv))
     return quads
 
 
-PV_QUAD_COUNT = 6
+PV_PREDICATES = (OF_ATTRIBUTE, HAS_VALUE, HAS_TIMESTAMP)
+"""The predicates every PropertyValue node carries exactly once."""
+PV_QUAD_COUNT = len(PV_PREDICATES)
 """How many quads :func:`pv_quads` writes for a PropertyValue (before type inference)."""
 
 
@@ -239,46 +252,32 @@ def source_of(node: NamedNode) -> str:
     return unquote(iri[len(_VEHICLE_PREFIX):])
 
 
-def pv_from_quads(quads: Iterable[Quad]) -> PropertyValue | None:
-    """Rebuild a PropertyValue from the quads of its node.
+def pv_from_quads(node: NamedNode, quads: Iterable[Quad]) -> PropertyValue | None:
+    """Rebuild the PropertyValue of IRI ``node`` from the quads of that node.
 
     Returns None if any of its parts is missing (an incomplete node); raises ValueError
     if a part is malformed.
     """
-    parts: dict[str, object] = {}
+    attr: object = None
+    value: object = None
+    t: object = None
     for quad in quads:
         predicate = quad.predicate
         if predicate == OF_ATTRIBUTE:
-            parts["attr"] = quad.object
+            attr = quad.object
         elif predicate == HAS_VALUE:
-            parts["value"] = quad.object
+            value = quad.object
         elif predicate == HAS_TIMESTAMP:
-            parts["t"] = quad.object
-        elif predicate == HAS_SOURCE:
-            parts["source"] = quad.object
-        elif predicate == HAS_SEQUENCE:
-            parts["seq"] = quad.object
-        elif predicate == RDF_TYPE and quad.object == PROPERTY_VALUE:
-            parts["type"] = True
-    if len(parts) < 6:
+            t = quad.object
+    if attr is None or value is None or t is None:
         return None
-    attr, source, t, seq = parts["attr"], parts["source"], parts["t"], parts["seq"]
-    if not (isinstance(attr, NamedNode) and isinstance(source, NamedNode)
-            and isinstance(t, Literal) and isinstance(seq, Literal)):
+    if not (isinstance(attr, NamedNode) and isinstance(t, Literal)):
         raise ValueError("malformed PropertyValue node")
     entity, prop = attribute_key(attr)
-    return PropertyValue(entity, prop, term_value(parts["value"]), float(t.value),
-                         source_of(source), int(seq.value))
+    source, seq = pv_key(node)
+    return PropertyValue(entity, prop, term_value(value), float(t.value), source, seq)
 
 
 def sort_key(pv: PropertyValue) -> tuple[float, str, int]:
     """The order of values of one Attribute: timestamp, then source, then seq."""
     return (pv.timestamp_s, pv.source, pv.seq)
-
-
-def iter_pv_nodes(quads: Iterator[Quad]) -> Iterator[NamedNode]:
-    """Subjects of ``?pv rdf:type ont:PropertyValue`` quads."""
-    for quad in quads:
-        subject = quad.subject
-        if isinstance(subject, NamedNode):
-            yield subject

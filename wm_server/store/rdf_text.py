@@ -8,17 +8,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from functools import lru_cache
 
-from wm_client.model import PropertyValue
+from wm_client.model import EntityRef, PropertyValue
 from wm_server.store import rdf_mapping as rdf
 
 _TYPE = f"<{rdf.RDF_TYPE.value}>"
-_PV = f"<{rdf.PROPERTY_VALUE.value}>"
 _ATTRIBUTE = f"<{rdf.ATTRIBUTE.value}>"
 _OF_ATTRIBUTE = f"<{rdf.OF_ATTRIBUTE.value}>"
 _HAS_VALUE = f"<{rdf.HAS_VALUE.value}>"
 _HAS_TIMESTAMP = f"<{rdf.HAS_TIMESTAMP.value}>"
-_HAS_SOURCE = f"<{rdf.HAS_SOURCE.value}>"
-_HAS_SEQUENCE = f"<{rdf.HAS_SEQUENCE.value}>"
 _ABOUT_ENTITY = f"<{rdf.ABOUT_ENTITY.value}>"
 _ABOUT_PROPERTY = f"<{rdf.ABOUT_PROPERTY.value}>"
 _LATEST = f"<{rdf.LATEST_VALUE.value}>"
@@ -38,23 +35,57 @@ def _vehicle(source: str) -> str:
     return f"<{rdf.vehicle_node(source).value}>"
 
 
+@lru_cache(maxsize=4096)
+def _pv_prefix(source: str) -> str:
+    # pv_node(source, seq) is this prefix followed by the seq and ">".
+    node = rdf.pv_node(source, 0).value
+    return "<" + node[:-1]
+
+
 def _pv(source: str, seq: int) -> str:
-    return f"<{rdf.pv_node(source, seq).value}>"
+    return f"{_pv_prefix(source)}{int(seq)}>"
+
+
+
+@lru_cache(maxsize=65536)
+def _entity(entity: str) -> str:
+    return f"<{rdf.entity_node(entity).value}>"
+
+
+_VECTOR = f"^^<{rdf.VECTOR.value}>"
+_INTEGER = f"^^<{rdf.XSD_INTEGER.value}>"
+_TRUE = f'"true"^^<{rdf.XSD_BOOLEAN.value}>'
+_FALSE = f'"false"^^<{rdf.XSD_BOOLEAN.value}>'
+
+
+def value_text(value: object) -> str:
+    """The N-Triples form of :func:`rdf_mapping.value_term` (numbers, vectors and
+    entity references written directly; strings through pyoxigraph's own escaping)."""
+    kind = type(value)
+    if kind is float:
+        return f'"{value!r}"{_DOUBLE}'
+    if kind is tuple:
+        return '"' + " ".join([repr(float(c)) for c in value]) + '"' + _VECTOR  # type: ignore[attr-defined]
+    if kind is bool:
+        return _TRUE if value else _FALSE
+    if kind is int:
+        return f'"{value}"{_INTEGER}'
+    if kind is EntityRef:
+        return _entity(value.id)  # type: ignore[attr-defined]
+    return str(rdf.value_term(value))  # type: ignore[arg-type]
 
 
 def pv_lines(pv: PropertyValue) -> str:
     """The triples of :func:`rdf_mapping.pv_quads` as N-Triples lines."""
-    node = _pv(pv.source, pv.seq)
+    node = f"{_pv_prefix(pv.source)}{int(pv.seq)}>"
     text = (
-        f"{node} {_TYPE} {_PV} .\n"
         f"{node} {_OF_ATTRIBUTE} {_attribute(pv.entity, pv.prop)} .\n"
-        f"{node} {_HAS_VALUE} {rdf.value_term(pv.value)} .\n"
+        f"{node} {_HAS_VALUE} {value_text(pv.value)} .\n"
         f'{node} {_HAS_TIMESTAMP} "{float(pv.timestamp_s)!r}"{_DOUBLE} .\n'
-        f"{node} {_HAS_SOURCE} {_vehicle(pv.source)} .\n"
-        f'{node} {_HAS_SEQUENCE} "{int(pv.seq)}"{_LONG} .\n'
     )
-    for quad in rdf.type_quads(pv):
-        text += f"{quad.subject} {_TYPE} {quad.object} .\n"
+    if pv.prop == "type":
+        for quad in rdf.type_quads(pv):
+            text += f"{quad.subject} {_TYPE} {quad.object} .\n"
     return text
 
 
