@@ -86,9 +86,13 @@ def child_write(kind: str, total: int, batch: int) -> dict[str, Any]:
         started = time.perf_counter()
         for i in range(0, total, batch):
             store.add(data[i:i + batch])
+        acked_s = time.perf_counter() - started
+        if isinstance(store, DurableStore):
+            store.index_now()  # sustained: until every value is in the RDF store
         elapsed = time.perf_counter() - started
         store.close()
-    return {"kind": kind, "batch": batch, "values": total, "pv_per_s": total / elapsed}
+    return {"kind": kind, "batch": batch, "values": total, "pv_per_s": total / elapsed,
+            "acked_pv_per_s": total / acked_s}
 
 
 def child_build(kind: str, total: int, data_dir: str, load_batch: int) -> dict[str, Any]:
@@ -99,6 +103,8 @@ def child_build(kind: str, total: int, data_dir: str, load_batch: int) -> dict[s
     started = time.perf_counter()
     for i in range(0, total, load_batch):
         store.add(data[i:i + load_batch])
+    if isinstance(store, DurableStore):
+        store.index_now()  # the load counts until every value is in the RDF store
     load_s = time.perf_counter() - started
     del data
     out = {"kind": kind, "values": total, "load_s": load_s, "load_pv_per_s": total / load_s}
@@ -126,6 +132,9 @@ def child_reopen(data_dir: str, total: int) -> dict[str, Any]:
     out.update(measure_reads(store, total))
     out.update(measure_sparql(store, total))
     out["rss_after_reads_mb"] = rss_mb()
+    started = time.perf_counter()
+    scanned = sum(1 for _ in store.iter_all())
+    out["iter_all_pv_per_s"] = scanned / (time.perf_counter() - started)
     store.close()
     return out
 
@@ -228,7 +237,8 @@ def main() -> int:
             n = min(total, 3_000) if (kind == "durable" and batch == 1) else total
             r = run_child("write", kind, str(n), str(batch))
             report["write"].append(r)
-            print(f"  {kind:8s} batch {batch:5d}: {r['pv_per_s']:>10,.0f} PV/s  ({n} PVs)")
+            print(f"  {kind:8s} batch {batch:5d}: {r['pv_per_s']:>10,.0f} PV/s sustained,"
+                  f" {r['acked_pv_per_s']:>10,.0f} PV/s acked  ({n} PVs)")
 
     for total in sizes:
         print(f"== {total:,} stored PVs ({total // VALUES_PER_ATTRIBUTE:,} Attributes x "
@@ -251,7 +261,8 @@ def main() -> int:
             print(f"  reopen   {r['reopen_s']:7.2f} s  count() {r['count_first_call_s']:.2f} s"
                   f"  latest {r['latest_median_us']:6.2f} us"
                   f"  history(10 of 100) {r['history_10_of_100_median_us']:8.1f} us"
-                  f"  RSS after reads {r['rss_after_reads_mb']:6.0f} MB")
+                  f"  RSS after reads {r['rss_after_reads_mb']:6.0f} MB"
+                  f"  iter_all {r['iter_all_pv_per_s']:,.0f} PV/s")
 
     print(f"== kill -9 during writes, {trials} trials ==")
     report["crash"] = crash_trials(trials, args.seed)

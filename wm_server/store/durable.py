@@ -343,6 +343,11 @@ class DurableStore:
             self._index_all()
             return run_query(self._db, query)
 
+    def index_now(self) -> None:
+        """Move every acked value into the RDF store now (in the caller's thread)."""
+        with self._indexer.lock:
+            self._index_all()
+
     def backlog(self) -> int:
         """How many acked values are not yet in the RDF store."""
         return self._pending_count
