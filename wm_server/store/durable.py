@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import pathlib
 import threading
+import time
 from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
@@ -26,8 +27,12 @@ from wm_server.store.wal import Position, WriteAheadLog, encode_batch
 
 _DEFAULT = DefaultGraph()
 _PV_COUNT = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv ont:ofAttribute ?a }"
-MAX_BACKLOG = 60_000
+MAX_BACKLOG = 120_000
 """add() waits while more than this many logged values are not yet in the RDF store."""
+MIN_ROUND = 40_000
+MAX_DELAY_S = 1.0
+"""The indexer waits for MIN_ROUND pending values, or MAX_DELAY_S after the first one:
+large rounds mean fewer, larger RocksDB files and much less compaction."""
 
 
 class DurableStore:
@@ -186,6 +191,10 @@ class DurableStore:
             with self._lock:
                 while not self._pending and not self._stop:
                     self._changed.wait()
+                deadline = time.monotonic() + MAX_DELAY_S
+                while (not self._stop and self._pending_count < MIN_ROUND
+                       and time.monotonic() < deadline):
+                    self._changed.wait(max(0.0, deadline - time.monotonic()))
                 if self._stop:
                     return
             try:
