@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
         period_s = scenario.replan_period_s if args.replan_period_s is None \
             else args.replan_period_s
         allocator = Allocator(scenario.leader, check_method(scenario.method),
-                              random.Random(f"allocator:{args.seed}"), replan_period_s=period_s)
+                              random.Random(f"allocator:{args.seed}"), replan_period_s=period_s,
+                              service_m=scenario.inspection_service_m)
     except (ValueError, ScenarioError) as exc:
         print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
         return 2
