@@ -44,6 +44,8 @@ FRESH_SEEDS = tuple(range(2500, 2510))
 """Out-of-sample experiment-2 seeds for the re-check."""
 EXP1_SEEDS = tuple(range(1000, 1010))
 """Experiment 1's seeds in ``auvwm experiment paper``: never used by the search."""
+ROBUST_BASE_SEED = 3000
+"""First seed of the larger experiment-2 check (``--robust-sets`` sets from here)."""
 
 SIDES_M = (60.0, 130.0)
 SPEEDS_MPS = (0.5, 0.75, 1.0, 1.25, 1.5)
@@ -388,6 +390,37 @@ def recommended(candidate: Candidate) -> str:
     ])
 
 
+def parse_candidate(text: str) -> Candidate:
+    """``side,speed,inspect,replan,check,start,first`` (the ranked table's columns)."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 7 or parts[5] not in STARTS:
+        raise ValueError("want side_m,speed_mps,duration_s,replan_s,check_s,"
+                         f"centre|corner,first_detection_s, got {text!r}")
+    side, speed, duration, replan, check = (float(x) for x in parts[:5])
+    candidate = Candidate(side, speed, duration, replan, check, parts[5], float(parts[6]))
+    candidate.scenario(load_scenario())  # checked like a scenario file
+    return candidate
+
+
+def robust_table(pool: ProcessPoolExecutor, base: Scenario,
+                 labelled: Sequence[tuple[str, Candidate | None]],
+                 sets: int) -> tuple[str, dict[str, float]]:
+    """Experiment 2 on ``sets`` more seeds for each labelled candidate: markdown, and
+    each label's score."""
+    seeds = tuple(range(ROBUST_BASE_SEED, ROBUST_BASE_SEED + sets))
+    rows = []
+    scores: dict[str, float] = {}
+    for label, candidate in labelled:
+        scenario = base if candidate is None else candidate.scenario(base)
+        stats = run_group(pool, scenario, seeds, 20, 0.0)
+        value, failed = score(stats)
+        scores[label] = value
+        rows.append([label, *exp2_cells(stats), f"{value:.4f}", ", ".join(failed) or "none"])
+    return (f"Experiment 2 on {sets} more sets (seeds {seeds[0]}-{seeds[-1]}, 20 targets, "
+            "rate 0):\n\n"
+            + _markdown(["candidate", *EXP2_HEADERS, "score", "claims failed"], rows)), scores
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget-s", type=float, default=600.0,
@@ -400,8 +433,17 @@ def main() -> None:
     parser.add_argument("--recheck", type=int, default=3, help="candidates to re-check")
     parser.add_argument("--pers", default="0,0.4,0.8",
                         help="experiment-1 rates of the re-check, comma-separated")
+    parser.add_argument("--candidate", action="append", default=[],
+                        help="skip the search and re-check these values "
+                             "(side,speed,inspect,replan,check,centre|corner,first; repeatable)")
+    parser.add_argument("--robust-sets", type=int, default=30,
+                        help="experiment-2 sets of the larger check of the re-checked ones")
     parser.add_argument("--out", type=Path, default=None, help="also write markdown here")
     args = parser.parse_args()
+    try:
+        given = [parse_candidate(c) for c in args.candidate]
+    except ValueError as exc:
+        parser.error(str(exc))
     if args.budget_s <= 0 or args.workers < 1 or not 0.0 <= args.coarse_share <= 1.0:
         parser.error("--budget-s must be > 0, --workers >= 1, --coarse-share in [0, 1]")
     try:
@@ -415,9 +457,16 @@ def main() -> None:
     rng = random.Random(args.seed)
     started = time.monotonic()
     with ProcessPoolExecutor(args.workers) as pool:
-        ranked = search(pool, base, args.budget_s, rng, console, args.coarse_share)
+        if given:
+            ranked = []
+            for c in given:
+                stats = run_group(pool, c.scenario(base), SEARCH_SEEDS, 20, 0.0)
+                value, failed = score(stats)
+                ranked.append(Scored(c, stats, value, failed))
+        else:
+            ranked = search(pool, base, args.budget_s, rng, console, args.coarse_share)
         search_s = time.monotonic() - started
-        chosen = ranked[:max(0, args.recheck)]
+        chosen = ranked if given else ranked[:max(0, args.recheck)]
         per_check = 2 * (len(FRESH_SEEDS) + len(pers) * len(EXP1_SEEDS))
         with Progress(TextColumn("re-check"), BarColumn(), TimeElapsedColumn(),
                       console=console) as progress:
@@ -425,26 +474,38 @@ def main() -> None:
             checks = [recheck(pool, base, "current paper.toml", None, pers, progress, task)]
             checks += [recheck(pool, base, f"#{i}", s.candidate, pers, progress, task)
                        for i, s in enumerate(chosen, 1)]
+        robust, robust_scores = (
+            robust_table(pool, base, [(c.label, c.candidate) for c in checks], args.robust_sets)
+            if args.robust_sets > 1 else ("", {}))
     total_s = time.monotonic() - started
+    what = ("given candidates" if given else
+            f"{len(ranked)} candidates in {search_s:.0f} s (seed {args.seed}, "
+            f"{args.workers} workers)")
     out = [
         "## Search (experiment 2 on seeds "
         f"{SEARCH_SEEDS[0]}-{SEARCH_SEEDS[-1]}: 20 targets, rate 0)",
         "",
-        f"{len(ranked)} candidates in {search_s:.0f} s (seed {args.seed}, "
-        f"{args.workers} workers); paper: efficient 35.54 ± 1.13 min, 457.75 ± 70.52 m; "
+        f"{what}; paper: efficient 35.54 ± 1.13 min, 457.75 ± 70.52 m; "
         "greedy 33.39 ± 1.44 min, 490.02 ± 109.04 m (eff/greedy time +6.4 %, "
         "greedy/eff distance 1.070).",
         "",
         ranked_table(ranked, args.top),
         "",
-        f"## Re-check out of sample ({total_s - search_s:.0f} s)",
+        f"## Re-check out of sample ({total_s - search_s:.0f} s, with the larger check)",
         "",
         recheck_tables(checks, pers),
     ]
+    if robust:
+        out += ["", robust]
     if chosen:
-        best = min(checks[1:], key=lambda c: c.fresh_score)
+        # The search seeds are the ones `auvwm experiment paper` reports, so they count
+        # too; the fresh and larger checks guard against fitting their noise.
+        totals = {c.label: s.score + c.fresh_score + robust_scores.get(c.label, 0.0)
+                  for s, c in zip(chosen, checks[1:], strict=True)}
+        best = min(checks[1:], key=lambda c: totals[c.label])
         assert best.candidate is not None
-        out += ["", f"## Recommended ({best.label}: best fresh-seed score)", "", "```",
+        out += ["", f"## Recommended ({best.label}: lowest sum of its search-seed, fresh-seed "
+                f"and larger-check scores, {totals[best.label]:.4f})", "", "```",
                 recommended(best.candidate), "```"]
     text = "\n".join(out) + "\n"
     print(text)
