@@ -27,10 +27,10 @@ from wm_server.store.wal import Position, WriteAheadLog, encode_batch
 
 _DEFAULT = DefaultGraph()
 _PV_COUNT = "SELECT (COUNT(?pv) AS ?n) WHERE { ?pv ont:ofAttribute ?a }"
-MAX_BACKLOG = 120_000
+MAX_BACKLOG = 250_000
 """add() waits while more than this many logged values are not yet in the RDF store."""
-MIN_ROUND = 40_000
-MAX_DELAY_S = 1.0
+MIN_ROUND = 100_000
+MAX_DELAY_S = 2.0
 """The indexer waits for MIN_ROUND pending values, or MAX_DELAY_S after the first one:
 large rounds mean fewer, larger RocksDB files and much less compaction."""
 

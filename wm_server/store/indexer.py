@@ -17,7 +17,7 @@ from wm_server.store import rdf_mapping as rdf
 from wm_server.store import rdf_text
 from wm_server.store.wal import Position
 
-ROUND_VALUES = 80_000
+ROUND_VALUES = 200_000
 """A round indexes whole logged batches up to about this many values."""
 _DEFAULT = DefaultGraph()
 
