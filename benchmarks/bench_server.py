@@ -143,8 +143,14 @@ def run(total: int, batch: int) -> dict[str, Any]:
                 results["fill_to_1e4_pv_per_s"] = round(fill(client, 10_000, batch, clock_s))
                 results["latest_median_ms_at_1e4"] = round(latest_latency_ms(client, rng), 3)
                 target = max(total, 10_000)
+                before = int(client.stats()["values_stored"])
+                started = time.perf_counter()
                 results["batched_assert_pv_per_s"] = round(
                     fill(client, target, batch, clock_s))
+                # Sustained: until the store has indexed every value (SPARQL waits for it).
+                client.sparql("ASK { ?s ?p ?o }")
+                results["batched_assert_sustained_pv_per_s"] = round(
+                    (target - before) / (time.perf_counter() - started))
                 results["stored"] = int(client.stats()["values_stored"])
                 results["latest_median_ms_at_total"] = round(latest_latency_ms(client, rng), 3)
                 results["server_rss_mb_at_total"] = round(server.rss_mb(), 1)
