@@ -16,13 +16,13 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, QuerySolutions, Store
+from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, Store
 
 from wm_client.model import PropertyValue
 from wm_client.vocabulary import CLASS_NAMES, subclasses
 from wm_server.store import rdf_mapping as rdf
 from wm_server.store.indexer import Indexer
-from wm_server.store.sparql import PREFIXES, run_query
+from wm_server.store.sparql import run_query
 from wm_server.store.wal import Position, WriteAheadLog, encode_batch
 
 _DEFAULT = DefaultGraph()
@@ -270,7 +270,7 @@ class DurableStore:
         """Values of the Attribute with ``start_s <= timestamp_s <= end_s``, oldest first
         (one SPARQL query, the time filter inside the store, plus unindexed batches)."""
         with self._lock:
-            store = self._db
+            _ = self._db  # raises if closed
             found: dict[tuple[str, int], PropertyValue] = {}
             for _end, values in self._pending:  # before the RDF read (see _contains)
                 for pv in values:
@@ -278,33 +278,9 @@ class DurableStore:
                             start_s is None or pv.timestamp_s >= start_s) and (
                             end_s is None or pv.timestamp_s <= end_s):
                         found[(pv.source, pv.seq)] = pv
-        for pv in self._rdf_history(store, entity, prop, start_s, end_s):
+        for pv in self._indexer.history(entity, prop, start_s, end_s):
             found[(pv.source, pv.seq)] = pv
         return sorted(found.values(), key=rdf.sort_key)
-
-    @staticmethod
-    def _rdf_history(store: Store, entity: str, prop: str, start_s: float | None,
-                     end_s: float | None) -> list[PropertyValue]:
-        filters = []
-        if start_s is not None:
-            filters.append(f'?t >= "{float(start_s)!r}"^^xsd:double')
-        if end_s is not None:
-            filters.append(f'?t <= "{float(end_s)!r}"^^xsd:double')
-        where = f"FILTER({' && '.join(filters)})" if filters else ""
-        query = (f"SELECT ?pv ?v ?t WHERE {{ ?pv ont:ofAttribute "
-                 f"<{rdf.attribute_node(entity, prop).value}> ; ont:hasValue ?v ; "
-                 f"ont:hasTimestamp ?t . {where} }}")
-        solutions = store.query(query, prefixes=PREFIXES)
-        if not isinstance(solutions, QuerySolutions):
-            raise RuntimeError("a SELECT query did not return solutions")  # our own bug
-        out: list[PropertyValue] = []
-        for row in solutions:
-            node, t = row[0], row[2]
-            if isinstance(node, NamedNode) and isinstance(t, Literal):
-                source, seq = rdf.pv_key(node)
-                out.append(PropertyValue(entity, prop, rdf.term_value(row[1]), float(t.value),
-                                         source, seq))
-        return out
 
     def entity_class(self, entity: str) -> str | None:
         """The entity's most specific class (latest ``type`` value), if known."""

@@ -2,7 +2,8 @@
 # rounds: one bulk load of their triples (and new Attribute nodes), then one transaction
 # that moves the latest links and max-seq records. A round interrupted by a crash is
 # simply done again from the write-ahead log (RDF is a set: re-adding is harmless).
-"""Indexer: writes batches of PropertyValues into the pyoxigraph store."""
+# It also holds the RDF-side reads of the store (history query, full scan).
+"""Indexer: writes batches of PropertyValues into the pyoxigraph store and reads them."""
 
 from __future__ import annotations
 
@@ -10,11 +11,12 @@ import threading
 from collections import deque
 from collections.abc import Iterator
 
-from pyoxigraph import DefaultGraph, NamedNode, Quad, RdfFormat, Store
+from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, QuerySolutions, RdfFormat, Store
 
 from wm_client.model import PropertyValue
 from wm_server.store import rdf_mapping as rdf
 from wm_server.store import rdf_text
+from wm_server.store.sparql import PREFIXES
 from wm_server.store.wal import Position
 
 ROUND_VALUES = 200_000
@@ -101,6 +103,30 @@ class Indexer:
         linked.update(newest)
         self.recorded_max_seq.update(seqs)
         self.rounds += 1
+
+    def history(self, entity: str, prop: str, start_s: float | None,
+                end_s: float | None) -> list[PropertyValue]:
+        """The Attribute's values in the store in the closed time range (unsorted)."""
+        filters = []
+        if start_s is not None:
+            filters.append(f'?t >= "{float(start_s)!r}"^^xsd:double')
+        if end_s is not None:
+            filters.append(f'?t <= "{float(end_s)!r}"^^xsd:double')
+        where = f"FILTER({' && '.join(filters)})" if filters else ""
+        query = (f"SELECT ?pv ?v ?t WHERE {{ ?pv ont:ofAttribute "
+                 f"<{rdf.attribute_node(entity, prop).value}> ; ont:hasValue ?v ; "
+                 f"ont:hasTimestamp ?t . {where} }}")
+        solutions = self.store.query(query, prefixes=PREFIXES)
+        if not isinstance(solutions, QuerySolutions):
+            raise RuntimeError("a SELECT query did not return solutions")  # our own bug
+        out: list[PropertyValue] = []
+        for row in solutions:
+            node, t = row[0], row[2]
+            if isinstance(node, NamedNode) and isinstance(t, Literal):
+                source, seq = rdf.pv_key(node)
+                out.append(PropertyValue(entity, prop, rdf.term_value(row[1]), float(t.value),
+                                         source, seq))
+        return out
 
     def scan(self) -> Iterator[PropertyValue]:
         """Every PropertyValue in the store, in one scan of the default graph.
