@@ -175,10 +175,9 @@ def render_report(rows: Sequence[Mapping[str, Any]], scenario: Scenario, *,
             f"{_fmt(ours.time_min) if ours else 'n/a'} | — | —")
         spread = _fmt(ours.inspections_spread, 1) if ours else "n/a"
         lines.append(f"| {method} | {row} | {spread} |")
-    lines += ["", "Completion time is mostly inspection work (20 × the inspection duration "
-              "shared by the inspection vehicles), so a method that leaves one vehicle with "
-              "more inspections than the other finishes later; the last column shows how "
-              "uneven each method's split was."]
+    lines += ["", "The last column is how unevenly each method split the inspections "
+              "between the vehicles (max − min per mission): when inspection work dominates, "
+              "an uneven split finishes later."]
     lines += ["", "## Table II: total distance of the inspection vehicles, 20 targets, rate 0 (m)",
               "", "| method | ours | paper | ours vs paper | ours / offline optimum |",
               "|---|---|---|---|---|"]

@@ -94,9 +94,10 @@ def test_a_restarted_search_vehicle_does_not_report_known_targets_again():
     targets = generate_targets(s, 5)
     wm = _world()
     first = build_vehicle(s, s.vehicles()[0], targets, method="efficient", seed=5)
-    _run([(first.step, wm)], 200.0)  # targets 1-3 detected
+    t0 = s.first_detection_s
+    _run([(first.step, wm)], t0 + 2 * s.detection_period_s + 1)  # targets 1-3 detected
     before = len(wm.history("target/1", "targetPosition"))
     again = build_vehicle(s, s.vehicles()[0], targets, method="efficient", seed=5)
-    _run([(again.step, wm)], 300.0)  # (restarted from its start: the worst case)
+    _run([(again.step, wm)], t0 + 3 * s.detection_period_s + 1)  # restarted from its start
     assert len(wm.history("target/1", "targetPosition")) == before == 1
     assert len(wm.history("target/4", "targetPosition")) == 1
