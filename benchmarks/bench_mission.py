@@ -44,7 +44,8 @@ def _one(args: tuple[Scenario, str, int]) -> tuple[float, float]:
 
 
 def calibrate(workers: int) -> None:
-    """Experiment 2 (10 sets of 20 targets, rate 0) for candidate open values."""
+    """The first calibration pass of docs/scenario.md: experiment 2 (10 sets of 20 targets,
+    rate 0) for candidate open values at 0.5 m/s, first detection at 60 s, check every 10 s."""
     base = load_scenario()
     candidates: list[dict[str, Any]] = []
     for side_m in (70.0, 80.0, 100.0):
@@ -59,7 +60,9 @@ def calibrate(workers: int) -> None:
     with ProcessPoolExecutor(workers) as pool:
         for change in candidates:
             side = change["area_side_m"]
-            scenario = base.with_overrides(**change,
+            # the first pass's fixed values (scenarios/paper.toml has since moved on)
+            scenario = base.with_overrides(**change, inspection_speed_mps=0.5,
+                                           first_detection_s=60.0, executor_check_period_s=10.0,
                                            inspection_start_m=(side / 2, side / 2, base.depth_m))
             for method in ("efficient", "greedy"):
                 out = list(pool.map(_one, [(scenario, method, s) for s in SEEDS]))
