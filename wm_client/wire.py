@@ -113,7 +113,11 @@ def decode_pv(raw: object) -> PropertyValue:
 
 def encode_pvs(pvs: Sequence[PropertyValue]) -> list[list[object]]:
     """A list of PropertyValues in array form."""
-    return [encode_pv(pv) for pv in pvs]
+    return [
+        [pv.entity, pv.prop, list(pv.value) if isinstance(pv.value, tuple) else pv.value,
+         pv.timestamp_s, pv.source, pv.seq]
+        for pv in pvs
+    ]
 
 
 def decode_pvs(raw: object) -> list[PropertyValue]:

@@ -14,6 +14,7 @@ from wm_client.interest import Interest
 from wm_client.model import (
     InvalidKnowledge,
     NewValue,
+    Value,
     check_entity_id,
 )
 from wm_client.vocabulary import check_class, property_term
@@ -109,24 +110,33 @@ def decode_assert(request: object, now_s: float) -> list[NewValue]:
     if len(items) > MAX_BATCH_VALUES:
         raise BadRequest(f"assert batch of {len(items)} values exceeds {MAX_BATCH_VALUES}")
     out: list[NewValue] = []
+    append = out.append
     for index, item in enumerate(items):
-        if not isinstance(item, list) or len(item) not in (3, 4):
+        if type(item) is list and len(item) == 4:  # the common form, checked inline
+            entity, prop, raw_value, timestamp = item
+        elif not isinstance(item, list) or len(item) not in (3, 4):
             raise BadRequest(
                 f"values[{index}] must be an array [entity, prop, value, timestamp_s | nil]"
             )
-        entity, prop, raw_value = item[0], item[1], item[2]
-        timestamp = item[3] if len(item) == 4 else None
+        else:
+            entity, prop, raw_value = item[0], item[1], item[2]
+            timestamp = item[3] if len(item) == 4 else None
         if not isinstance(entity, str) or not isinstance(prop, str):
             raise BadRequest(f"values[{index}]: entity and prop must be strings")
-        if timestamp is not None and (
+        if timestamp is None:
+            timestamp = now_s
+        elif type(timestamp) is not float and (
             isinstance(timestamp, bool) or not isinstance(timestamp, int | float)
         ):
             raise BadRequest(f"values[{index}] ({entity} {prop}): timestamp_s must be a number")
-        try:
-            value = decode_value(raw_value)
-        except InvalidKnowledge as exc:
-            raise BadRequest(f"values[{index}] ({entity} {prop}): {exc}") from None
-        out.append(NewValue(entity, prop, value, now_s if timestamp is None else timestamp))
+        if type(raw_value) is list:
+            value: Value = tuple(raw_value)
+        else:
+            try:
+                value = decode_value(raw_value)
+            except InvalidKnowledge as exc:
+                raise BadRequest(f"values[{index}] ({entity} {prop}): {exc}") from None
+        append(NewValue(entity, prop, value, timestamp))
     return out
 
 

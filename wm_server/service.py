@@ -15,9 +15,12 @@ from wm_client.api import EntityState
 from wm_client.clock import Clock
 from wm_client.interest import Interest
 from wm_client.model import (
+    MAX_VECTOR_LEN,
     InvalidKnowledge,
     NewValue,
     PropertyValue,
+    Value,
+    ValueType,
     check_entity_id,
     check_timestamp,
     check_vehicle_id,
@@ -25,6 +28,7 @@ from wm_client.model import (
 )
 from wm_client.vocabulary import (
     CLASS_NAMES,
+    PropertyTerm,
     check_class,
     is_subclass,
     property_term,
@@ -95,55 +99,76 @@ class WorldModelService:
         Raises InvalidKnowledge naming the first offending item; then nothing is stored.
         """
         with self._lock:
+            first = self._next_seq
+            vehicle = self.vehicle
             batch_classes: dict[str, str] = {}
-            checked: list[tuple[str, str, Any, float]] = []
+            stored: list[PropertyValue] = []
             domains: list[str] = []
+            terms: dict[str, PropertyTerm] = {}
+            entity_ok: set[str] = set()
             for index, nv in enumerate(values):
-                if not isinstance(nv, NewValue):
+                if type(nv) is not NewValue and not isinstance(nv, NewValue):
                     raise InvalidKnowledge(f"values[{index}] is not a NewValue")
+                entity = nv.entity
+                prop = nv.prop
                 try:
-                    check_entity_id(nv.entity)
-                    term = property_term(nv.prop)
-                    value = coerce_value(nv.value, term.value_type, vector_len=term.vector_len)
-                    timestamp_s = check_timestamp(nv.timestamp_s)
-                    if nv.prop == "type":
+                    if type(entity) is not str or entity not in entity_ok:
+                        check_entity_id(entity)
+                        entity_ok.add(entity)
+                    term = terms.get(prop) if type(prop) is str else None
+                    if term is None:
+                        term = property_term(prop)
+                        terms[prop] = term
+                    value = _coerce(nv.value, term)
+                    timestamp_s = nv.timestamp_s
+                    if type(timestamp_s) is not float or timestamp_s - timestamp_s != 0.0:
+                        timestamp_s = check_timestamp(timestamp_s)
+                    if prop == "type":
                         assert isinstance(value, str)
                         check_class(value)
-                        batch_classes[nv.entity] = value
+                        batch_classes[entity] = value
                 except InvalidKnowledge as exc:
-                    raise InvalidKnowledge(f"{_item(index, nv.entity, nv.prop)}: {exc}") from None
-                checked.append((nv.entity, nv.prop, value, timestamp_s))
+                    raise InvalidKnowledge(f"{_item(index, entity, prop)}: {exc}") from None
+                stored.append(PropertyValue(entity, prop, value, timestamp_s, vehicle,
+                                            first + index))
                 domains.append(term.domain)
-            for index, (entity, prop, value, _t) in enumerate(checked):
-                if prop == "type":
-                    current = self.store.entity_class(entity)
+            if batch_classes:  # only 'type' values can change an entity's class
+                for index, pv in enumerate(stored):
+                    if pv.prop != "type":
+                        continue
+                    current = self.store.entity_class(pv.entity)
+                    value = pv.value
+                    assert isinstance(value, str)
                     if current is not None and not (
                         is_subclass(value, current) or is_subclass(current, value)
                     ):
                         raise InvalidKnowledge(
-                            f"{_item(index, entity, prop)}: {entity} is a {current}; its type "
-                            f"may be refined but not changed to the unrelated class {value}"
+                            f"{_item(index, pv.entity, pv.prop)}: {pv.entity} is a {current}; "
+                            f"its type may be refined but not changed to the unrelated class "
+                            f"{value}"
                         )
             known: dict[str, str | None] = {}
-            for index, (entity, prop, _value, _t) in enumerate(checked):
-                if entity not in known:
-                    known[entity] = batch_classes.get(entity) or self.store.entity_class(entity)
-                cls = known[entity]
+            fits_cache = _FITS
+            for index, pv in enumerate(stored):
+                entity = pv.entity
+                if entity in known:
+                    cls = known[entity]
+                else:
+                    cls = batch_classes.get(entity) or self.store.entity_class(entity)
+                    known[entity] = cls
+                domain = domains[index]
+                if cls is not None and fits_cache.get((cls, domain)):
+                    continue
                 if cls is None:
                     raise InvalidKnowledge(
-                        f"{_item(index, entity, prop)}: the class of {entity} is not known; "
+                        f"{_item(index, entity, pv.prop)}: the class of {entity} is not known; "
                         "assert its 'type' first or in the same batch"
                     )
-                if not _fits(cls, domains[index]):
+                if not _fits(cls, domain):
                     raise InvalidKnowledge(
-                        f"{_item(index, entity, prop)}: property {prop!r} applies to "
-                        f"{domains[index]}, but {entity} is a {cls}"
+                        f"{_item(index, entity, pv.prop)}: property {pv.prop!r} applies to "
+                        f"{domain}, but {entity} is a {cls}"
                     )
-            first = self._next_seq
-            stored = [
-                PropertyValue(entity, prop, value, timestamp_s, self.vehicle, first + i)
-                for i, (entity, prop, value, timestamp_s) in enumerate(checked)
-            ]
             if not stored:
                 return []
             self.store.add(stored)
@@ -318,6 +343,23 @@ class WorldModelService:
         from wm_server.requests import handle_request
 
         return handle_request(self, op, payload)
+
+
+def _coerce(value: object, term: PropertyTerm) -> Value:
+    """``coerce_value(value, term...)`` with fast paths for already-canonical floats and
+    float vectors (same result, same errors: anything else goes to coerce_value)."""
+    value_type = term.value_type
+    if value_type is ValueType.VECTOR:
+        if (type(value) is tuple and len(value) == term.vector_len
+                and len(value) <= MAX_VECTOR_LEN):
+            for component in value:
+                if type(component) is not float or component - component != 0.0:
+                    break
+            else:
+                return value
+    elif value_type is ValueType.FLOAT and type(value) is float and value - value == 0.0:
+        return value
+    return coerce_value(value, value_type, vector_len=term.vector_len)
 
 
 _FITS: dict[tuple[str, str], bool] = {}
