@@ -54,6 +54,18 @@ def pack(obj: object) -> bytes:
     return data
 
 
+class Packer:
+    """A reusable encoder with :func:`pack`'s output; not thread-safe (one per thread)."""
+
+    def __init__(self) -> None:
+        self._packer = msgpack.Packer(default=_default, use_bin_type=True)
+
+    def pack(self, obj: object) -> bytes:
+        """Encode ``obj`` exactly as :func:`pack` does."""
+        data: bytes = self._packer.pack(obj)
+        return data
+
+
 def unpack(data: bytes, *, max_bytes: int | None = None) -> Any:
     """Decode msgpack ``data``; InvalidKnowledge if it is malformed or too large."""
     if max_bytes is not None and len(data) > max_bytes:

@@ -15,7 +15,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import FrameType, ModuleType
 from typing import Protocol
@@ -23,7 +23,7 @@ from typing import Protocol
 from wm_client.clock import Clock, MissionClock
 from wm_client.model import PropertyValue, check_vehicle_id
 from wm_client.transport import Closeable, IncomingQuery, Session, TransportError
-from wm_client.wire import encode_pv, error_reply, pack
+from wm_client.wire import Packer, encode_pv, error_reply
 from wm_server.notifications import change_key
 from wm_server.requests import OPS
 from wm_server.service import WorldModelService
@@ -134,22 +134,37 @@ class RequestWorker:
 
 
 class ChangePublisher:
-    """Publishes each stored PropertyValue on its change key."""
+    """Publishes each stored PropertyValue on its change key (one call per stored batch)."""
 
     def __init__(self, service: WorldModelService, session: Session, prefix: str) -> None:
         self._service = service
         self._session = session
         self._prefix = prefix
+        self._packer = Packer()
         self.errors = 0
 
     def __call__(self, pv: PropertyValue) -> None:
-        key = change_key(self._prefix, self._service.vehicle,
-                         self._service.entity_class(pv.entity), pv)
-        try:
-            self._session.put(key, pack(encode_pv(pv)))
-        except Exception:
-            self.errors += 1
-            LOG.exception("could not publish a change on %s", key)
+        self.publish_batch((pv,), self._service.entity_class)
+
+    def publish_batch(self, values: Sequence[PropertyValue],
+                      class_of: Callable[[str], str | None]) -> None:
+        """Publish ``values`` in order; ``class_of`` gives each entity's class."""
+        put = self._session.put
+        pack_pv = self._packer.pack
+        stems: dict[str, str] = {}  # entity -> its key up to the property, for this batch
+        for pv in values:
+            key = pv.prop
+            try:
+                stem = stems.get(pv.entity)
+                if stem is None:
+                    stem = change_key(self._prefix, self._service.vehicle,
+                                      class_of(pv.entity), pv)[: -len(pv.prop)]
+                    stems[pv.entity] = stem
+                key = stem + pv.prop
+                put(key, pack_pv(encode_pv(pv)))
+            except Exception:
+                self.errors += 1
+                LOG.exception("could not publish a change on %s", key)
 
 
 def link_driver_module() -> ModuleType | None:
@@ -242,7 +257,7 @@ def _serve(
     worker = RequestWorker(service)
     worker.start()
     publisher = ChangePublisher(service, session, args.prefix)
-    subscription = service.subscribe(publisher)
+    subscription = service.subscribe_batch(publisher.publish_batch)
     base = f"{args.prefix}/{service.vehicle}/wm"
     served: list[Closeable] = []
     extra: Stoppable | None = None

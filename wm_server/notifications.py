@@ -18,6 +18,11 @@ UNKNOWN_CLASS = "Unknown"
 """The class segment of a change key when the entity's class is not (yet) known."""
 
 ChangeCallback = Callable[[PropertyValue], None]
+ClassOf = Callable[[str], str | None]
+BatchCallback = Callable[[Sequence[PropertyValue], ClassOf], None]
+"""Called once per stored batch with the values (in order) and a class look-up that is
+memoised for the batch: for subscribers (like the daemon's publisher) that want every
+change and would otherwise pay a call and a class look-up per value."""
 
 
 def change_key(prefix: str, vehicle: str, entity_class: str | None, pv: PropertyValue) -> str:
@@ -61,10 +66,11 @@ class Subscription:
     """A registered interest in changes; ``cancel()`` stops further callbacks."""
 
     def __init__(self, hub: NotificationHub, change_filter: ChangeFilter,
-                 callback: ChangeCallback) -> None:
+                 callback: ChangeCallback, batch_callback: BatchCallback | None = None) -> None:
         self._hub = hub
         self.filter = change_filter
         self.callback = callback
+        self.batch_callback = batch_callback
         self.active = True
 
     def cancel(self) -> None:
@@ -89,6 +95,17 @@ class NotificationHub:
             self._subscriptions.append(subscription)
         return subscription
 
+    def add_batch(self, callback: BatchCallback) -> Subscription:
+        """Register ``callback`` for every change, delivered once per stored batch."""
+
+        def unused(_pv: PropertyValue) -> None:  # pragma: no cover - batch form only
+            raise RuntimeError("a batch subscription has no per-value callback")
+
+        subscription = Subscription(self, ChangeFilter(), unused, callback)
+        with self._lock:
+            self._subscriptions.append(subscription)
+        return subscription
+
     def remove(self, subscription: Subscription) -> None:
         """Forget ``subscription`` (no error if it is already gone)."""
         with self._lock:
@@ -100,17 +117,38 @@ class NotificationHub:
 
     def publish(self, values: Sequence[PropertyValue],
                 class_of: Callable[[str], str | None]) -> None:
-        """Call every matching subscriber once per value, in order."""
+        """Hand ``values`` to every batch subscriber once, then call every matching
+        per-value subscriber once per value, in order."""
         with self._lock:
             subscriptions = list(self._subscriptions)
         if not subscriptions or not values:
             return
         classes: dict[str, str | None] = {}
+
+        def cached_class_of(entity: str) -> str | None:
+            if entity in classes:
+                return classes[entity]
+            cls = classes[entity] = class_of(entity)
+            return cls
+
+        per_value: list[Subscription] = []
+        for subscription in subscriptions:
+            if subscription.batch_callback is None:
+                per_value.append(subscription)
+                continue
+            if not subscription.active:
+                continue
+            try:
+                subscription.batch_callback(values, cached_class_of)
+                self.delivered += len(values)
+            except Exception:
+                self.callback_errors += 1
+                LOG.exception("change subscriber failed on a batch of %d values", len(values))
+        if not per_value:
+            return
         for pv in values:
-            if pv.entity not in classes:
-                classes[pv.entity] = class_of(pv.entity)
-            entity_class = classes[pv.entity]
-            for subscription in subscriptions:
+            entity_class = cached_class_of(pv.entity)
+            for subscription in per_value:
                 if not subscription.active or not subscription.filter.matches(pv, entity_class):
                     continue
                 try:

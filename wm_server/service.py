@@ -33,7 +33,13 @@ from wm_client.vocabulary import (
     is_subclass,
     property_term,
 )
-from wm_server.notifications import ChangeCallback, ChangeFilter, NotificationHub, Subscription
+from wm_server.notifications import (
+    BatchCallback,
+    ChangeCallback,
+    ChangeFilter,
+    NotificationHub,
+    Subscription,
+)
 from wm_server.store.base import WorldStore
 from wm_server.sync.api import LinkSync
 
@@ -287,6 +293,14 @@ class WorldModelService:
         held: it must be quick and must not block on another thread using the service.
         """
         return self._hub.add(ChangeFilter(entity, cls, prop), callback)
+
+    def subscribe_batch(self, callback: BatchCallback) -> Subscription:
+        """Call ``callback(values, class_of)`` once per stored batch, with every new value.
+
+        ``class_of(entity)`` is the entity's class (memoised for the batch). Same thread
+        and lock rules as :meth:`subscribe`.
+        """
+        return self._hub.add_batch(callback)
 
     # ----------------------------------------------------------------- link hooks
     def link_packet(self, now_s: float, max_bytes: int) -> bytes | None:
