@@ -215,8 +215,16 @@ class ZenohClient:
     # ------------------------------------------------------------------ WorldModel
     def assert_values(self, values: Sequence[NewValue]) -> list[PropertyValue]:
         """Store new PropertyValues atomically; RequestRejected names a bad item."""
-        body = {"values": [_wire_value(i, nv) for i, nv in enumerate(values)]}
-        result: list[PropertyValue] = self._decode(decode_pvs, self.request("assert", body))
+        items: list[list[object]] = []
+        append = items.append
+        for i, nv in enumerate(values):
+            value = nv.value
+            if type(value) is tuple:  # the common case, inline; else _wire_value's checks
+                append([nv.entity, nv.prop, list(value), nv.timestamp_s])
+            else:
+                append(_wire_value(i, nv))
+        result: list[PropertyValue] = self._decode(decode_pvs,
+                                                   self.request("assert", {"values": items}))
         return result
 
     def assert_raw(self, values: Sequence[Sequence[object]]) -> list[PropertyValue]:

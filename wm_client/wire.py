@@ -136,7 +136,21 @@ def decode_pvs(raw: object) -> list[PropertyValue]:
     """A list of PropertyValues from array form."""
     if not isinstance(raw, list):
         raise InvalidKnowledge("expected an array of PropertyValues")
-    return [decode_pv(item) for item in raw]
+    out: list[PropertyValue] = []
+    append = out.append
+    for item in raw:
+        # The common, well-typed form is decoded inline; anything else takes decode_pv's
+        # checks (same result, same errors).
+        if type(item) is list and len(item) == PV_FIELDS:
+            entity, prop, value, timestamp_s, source, seq = item
+            if (type(entity) is str and type(prop) is str and type(source) is str
+                    and type(timestamp_s) is float and type(seq) is int):
+                append(PropertyValue(entity, prop,
+                                     tuple(value) if type(value) is list else decode_value(value),
+                                     timestamp_s, source, seq))
+                continue
+        append(decode_pv(item))
+    return out
 
 
 def encode_entity_state(state: EntityState) -> list[object]:

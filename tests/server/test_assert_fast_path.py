@@ -150,3 +150,24 @@ def test_encode_pvs_matches_encode_pv() -> None:
            PropertyValue("target/1", "detectedBy", EntityRef("vehicle/a"), 2.0, "sauv1", 2),
            PropertyValue("target/1", "name", "x", 3.0, "sauv1", 3)]
     assert wire.encode_pvs(pvs) == [wire.encode_pv(pv) for pv in pvs]
+
+
+@pytest.mark.parametrize(
+    "item",
+    [
+        ["vehicle/a", "position", [1.0, 2.0, 3.0], 1.0, "sauv1", 1],
+        ["vehicle/a", "speed_mps", 1.5, 2, "sauv1", 2],  # int timestamp -> float
+        ["vehicle/a", "name", "x", 1.0, "sauv1", True],
+        ["vehicle/a", "name", {"x": 1}, 1.0, "sauv1", 3],
+        ["vehicle/a", "name", "x", 1.0, 7, 3],
+        ["vehicle/a", "name", "x", 1.0, "sauv1"],
+        ("vehicle/a", "name", "x", 1.0, "sauv1", 3),
+        ["target/1", "detectedBy", EntityRef("vehicle/a"), 1.0, "sauv1", 4],
+    ],
+)
+def test_decode_pvs_matches_decode_pv(item: object) -> None:
+    fast = _outcome(lambda: wire.decode_pvs([item]))
+    slow = _outcome(lambda: [wire.decode_pv(item)])
+    assert fast == slow
+    if fast[0] == "ok":
+        assert type(fast[1][0].timestamp_s) is float  # type: ignore[index]
