@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import json
 import logging
@@ -30,6 +31,12 @@ from wm_server.service import WorldModelService
 
 LOG = logging.getLogger("wm_server.daemon")
 QUEUE_LIMIT = 10_000
+GC_THRESHOLDS = (50_000, 20, 20)
+"""Cyclic-GC thresholds of the daemon. A batched assert allocates tens of thousands of
+short-lived containers (decoded items, PropertyValues, reply rows); with Python's default
+(700, 10, 10) that triggers dozens of collections per request, and the older generations
+hold the store's whole in-memory index. Nothing the server keeps relies on cycles being
+freed promptly, so collecting less often only trades a little memory for CPU."""
 
 
 class Stoppable(Protocol):
@@ -203,6 +210,7 @@ def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = No
     service answers; the object it returns is closed at shutdown, before the session.
     """
     configure_logging(args.log_level)
+    gc.set_threshold(*GC_THRESHOLDS)
     from wm_server.store import open_store
 
     try:
