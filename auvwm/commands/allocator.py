@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from planner.allocator import Allocator
     from planner.knowledge import check_method
     from planner.roles import LEADER, interests_for_role
+    from wm_client.api import WorldModelError
     from wm_client.client import ZenohClient
 
     log = JsonLog("allocator", args.vehicle)
@@ -71,7 +72,25 @@ def run(args: argparse.Namespace) -> int:
         except Exception as exc:  # DaemonStopping before the server ever answered
             log("stopped_before_start", error=type(exc).__name__)
             return 0
-        steps = run_stepper(allocator.step, wm, clock, stop, log)
+        # Like the simulated driver, a new target in the leader's world model wakes the
+        # allocator at once (greedy assigns on discovery; efficient creates the task).
+        wake = threading.Event()
+        watcher: ZenohClient | None = None
+        changes = None
+        try:
+            watcher = ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
+                                  timeout_s=args.request_timeout_s)
+            changes = watcher.subscribe(lambda _pv: wake.set(), cls="Target",
+                                        prop="targetPosition")
+        except WorldModelError as exc:  # the timer alone still drives the allocator
+            log("target_watch_unavailable", "warning", error=str(exc))
+        try:
+            steps = run_stepper(allocator.step, wm, clock, stop, log, wake=wake)
+        finally:
+            if changes is not None:
+                changes.cancel()
+            if watcher is not None:
+                watcher.close()
     finally:
         wm.close()
     log("stopped", steps=steps, tasks_created=allocator.tasks_created,

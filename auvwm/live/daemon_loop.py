@@ -175,6 +175,7 @@ def run_stepper(
     start_s: float = 0.0,
     max_wait_s: float = 1.0,
     late_start_warn_s: float = 5.0,
+    wake: threading.Event | None = None,
 ) -> int:
     """Step ``step`` at the mission times it asks for until ``stop``; returns steps taken.
 
@@ -184,15 +185,21 @@ def run_stepper(
     a mission time earlier than the one it asked for. Starting more than
     ``late_start_warn_s`` mission seconds after ``start_s`` is logged as ``late_start``
     (the daemon came up after the mission began: its timing differs from the simulator's).
+    Setting ``wake`` (from another thread) steps at once instead of at the asked-for time,
+    as the simulator pokes the allocator when a new target reaches the leader.
     """
     next_s = start_s
     steps = 0
     lateness_s = 0.0
     while not stop.is_set():
         now_s = clock.now_s()
-        if now_s < next_s:
-            stop.wait(min(clock.wall_delay_s(next_s - now_s), max_wait_s))
+        woken = wake is not None and wake.is_set() and steps > 0
+        if now_s < next_s and not woken:
+            (wake if wake is not None and steps > 0 else stop).wait(
+                min(clock.wall_delay_s(next_s - now_s), max_wait_s))
             continue
+        if woken and wake is not None:
+            wake.clear()
         if steps == 0 and now_s - start_s > late_start_warn_s:
             log("late_start", "warning", now_s=round(now_s, 3), late_by_s=round(now_s - start_s, 3))
         lateness_s = max(lateness_s, now_s - next_s)

@@ -146,6 +146,32 @@ def test_run_stepper_steps_at_requested_mission_times_then_idles():
     assert all(b[0] >= a[1] for a, b in itertools.pairwise(seen))
 
 
+def test_run_stepper_steps_early_when_woken():
+    log, _ = _log()
+    clock = MissionClock(time.time(), time_scale=1.0)
+    stop = threading.Event()
+    wake = threading.Event()
+    seen: list[float] = []
+    first_step = threading.Event()
+
+    def step(now_s, wm):
+        seen.append(now_s)
+        first_step.set()
+        if len(seen) == 2:
+            stop.set()
+        return now_s + 3600.0  # would sleep an hour of mission time unless woken
+
+    thread = threading.Thread(target=lambda: run_stepper(
+        step, FlakyWM(0, ValueError()), clock, stop, log, wake=wake))
+    thread.start()
+    assert first_step.wait(5)
+    wake.set()
+    thread.join(5)
+    assert not thread.is_alive()
+    assert len(seen) == 2 and seen[1] - seen[0] < 60.0
+    assert not wake.is_set()
+
+
 def test_run_stepper_reports_a_late_start():
     log, out = _log()
     clock = MissionClock(time.time() - 100.0, time_scale=1.0)  # mission began 100 s ago
