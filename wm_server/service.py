@@ -15,19 +15,14 @@ from wm_client.api import EntityState
 from wm_client.clock import Clock
 from wm_client.interest import Interest
 from wm_client.model import (
-    MAX_VECTOR_LEN,
     InvalidKnowledge,
     NewValue,
     PropertyValue,
-    Value,
-    ValueType,
     check_entity_id,
     check_timestamp,
     check_vehicle_id,
-    coerce_value,
 )
 from wm_client.vocabulary import (
-    CLASS_NAMES,
     PropertyTerm,
     check_class,
     is_subclass,
@@ -42,6 +37,7 @@ from wm_server.notifications import (
 )
 from wm_server.store.base import WorldStore
 from wm_server.sync.api import LinkSync
+from wm_server.value_checks import FITS, coerce_for, fits, valid_link_value
 
 LOG = logging.getLogger("wm_server.service")
 
@@ -125,7 +121,7 @@ class WorldModelService:
                     if term is None:
                         term = property_term(prop)
                         terms[prop] = term
-                    value = _coerce(nv.value, term)
+                    value = coerce_for(nv.value, term)
                     timestamp_s = nv.timestamp_s
                     if type(timestamp_s) is not float or timestamp_s - timestamp_s != 0.0:
                         timestamp_s = check_timestamp(timestamp_s)
@@ -154,7 +150,7 @@ class WorldModelService:
                             f"{value}"
                         )
             known: dict[str, str | None] = {}
-            fits_cache = _FITS
+            fits_cache = FITS
             for index, pv in enumerate(stored):
                 entity = pv.entity
                 if entity in known:
@@ -170,7 +166,7 @@ class WorldModelService:
                         f"{_item(index, entity, pv.prop)}: the class of {entity} is not known; "
                         "assert its 'type' first or in the same batch"
                     )
-                if not _fits(cls, domain):
+                if not fits(cls, domain):
                     raise InvalidKnowledge(
                         f"{_item(index, entity, pv.prop)}: property {pv.prop!r} applies to "
                         f"{domain}, but {entity} is a {cls}"
@@ -333,7 +329,7 @@ class WorldModelService:
                 fresh: list[PropertyValue] = []
                 seen: set[tuple[str, int]] = set()
                 for pv in received:
-                    if not _valid_link_value(pv):
+                    if not valid_link_value(pv):
                         self.counters["link_values_rejected"] += 1
                         continue
                     if pv.fact_id in seen or self.store.contains(pv.source, pv.seq):
@@ -357,48 +353,3 @@ class WorldModelService:
         from wm_server.requests import handle_request
 
         return handle_request(self, op, payload)
-
-
-def _coerce(value: object, term: PropertyTerm) -> Value:
-    """``coerce_value(value, term...)`` with fast paths for already-canonical floats and
-    float vectors (same result, same errors: anything else goes to coerce_value)."""
-    value_type = term.value_type
-    if value_type is ValueType.VECTOR:
-        if (type(value) is tuple and len(value) == term.vector_len
-                and len(value) <= MAX_VECTOR_LEN):
-            for component in value:
-                if type(component) is not float or component - component != 0.0:
-                    break
-            else:
-                return value
-    elif value_type is ValueType.FLOAT and type(value) is float and value - value == 0.0:
-        return value
-    return coerce_value(value, value_type, vector_len=term.vector_len)
-
-
-_FITS: dict[tuple[str, str], bool] = {}
-
-
-def _fits(cls: str, domain: str) -> bool:
-    """True if entities of ``cls`` may carry properties of ``domain`` (memoised)."""
-    key = (cls, domain)
-    fits = _FITS.get(key)
-    if fits is None:
-        fits = cls in CLASS_NAMES and is_subclass(cls, domain)
-        _FITS[key] = fits
-    return fits
-
-
-def _valid_link_value(pv: object) -> bool:
-    if not isinstance(pv, PropertyValue):
-        return False
-    try:
-        check_entity_id(pv.entity)
-        check_vehicle_id(pv.source)
-        term = property_term(pv.prop)
-        coerce_value(pv.value, term.value_type, vector_len=term.vector_len)
-        check_timestamp(pv.timestamp_s)
-    except InvalidKnowledge:
-        return False
-    return isinstance(pv.seq, int) and not isinstance(pv.seq, bool) and pv.seq > 0
-

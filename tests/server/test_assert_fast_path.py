@@ -21,8 +21,9 @@ from wm_client.model import (
 )
 from wm_client.vocabulary import property_term
 from wm_server.notifications import ClassOf
-from wm_server.service import WorldModelService, _coerce
+from wm_server.service import WorldModelService
 from wm_server.store.memory import MemoryStore
+from wm_server.value_checks import coerce_for
 
 VECTOR_CASES: list[object] = [
     (1.0, 2.0, 3.0), (1, 2, 3), (1.0, 2, 3.5), [1.0, 2.0, 3.0], (1.0, 2.0),
@@ -44,7 +45,7 @@ def _outcome(call: object) -> tuple[str, object]:
 def test_vector_fast_path_matches_coerce_value(value: object) -> None:
     term = property_term("position")
     assert term.value_type is ValueType.VECTOR
-    fast = _outcome(lambda: _coerce(value, term))
+    fast = _outcome(lambda: coerce_for(value, term))
     slow = _outcome(lambda: coerce_value(value, term.value_type, vector_len=term.vector_len))
     assert fast == slow
     if fast[0] == "ok":
@@ -55,7 +56,7 @@ def test_vector_fast_path_matches_coerce_value(value: object) -> None:
 def test_float_fast_path_matches_coerce_value(value: object) -> None:
     term = property_term("speed_mps")
     assert term.value_type is ValueType.FLOAT
-    fast = _outcome(lambda: _coerce(value, term))
+    fast = _outcome(lambda: coerce_for(value, term))
     slow = _outcome(lambda: coerce_value(value, term.value_type, vector_len=term.vector_len))
     assert fast == slow
     if fast[0] == "ok":
