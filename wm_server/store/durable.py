@@ -19,8 +19,8 @@ from typing import Any
 from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, Store
 
 from wm_client.model import PropertyValue
-from wm_client.vocabulary import CLASS_NAMES, subclasses
 from wm_server.store import rdf_mapping as rdf
+from wm_server.store.class_index import ClassIndex
 from wm_server.store.indexer import Indexer
 from wm_server.store.sparql import run_query
 from wm_server.store.wal import Position, WriteAheadLog, encode_batch
@@ -56,8 +56,7 @@ class DurableStore:
         self._store: Store | None = Store(str(self.data_dir / "rdf"))
         self._latest: dict[str, dict[str, PropertyValue]] = {}
         self._max_seq: dict[str, int] = {}
-        self._class_of: dict[str, str] = {}
-        self._members: dict[str, set[str]] = {}
+        self._classes = ClassIndex()
         self._count: int | None = None
         # Logged batches not yet in the RDF store, oldest first, and their keys.
         self._pending: deque[tuple[Position, list[PropertyValue]]] = deque()
@@ -166,13 +165,8 @@ class DurableStore:
 
     def _set_latest(self, pv: PropertyValue) -> None:
         self._latest.setdefault(pv.entity, {})[pv.prop] = pv
-        if pv.prop == "type" and isinstance(pv.value, str):
-            old = self._class_of.get(pv.entity)
-            if old != pv.value:
-                if old is not None:
-                    self._members[old].discard(pv.entity)
-                self._class_of[pv.entity] = pv.value
-                self._members.setdefault(pv.value, set()).add(pv.entity)
+        if pv.prop == "type":
+            self._classes.note_latest_type(pv)
 
     def _wait_for_room(self) -> None:
         while self._pending_count > self.max_backlog and self._thread is not None:
@@ -284,16 +278,12 @@ class DurableStore:
 
     def entity_class(self, entity: str) -> str | None:
         """The entity's most specific class (latest ``type`` value), if known."""
-        return self._class_of.get(entity)
+        return self._classes.class_of(entity)
 
     def entities_of(self, cls: str) -> list[str]:
         """Ids of entities whose class is ``cls`` or a subclass, sorted."""
-        names = subclasses(cls) if cls in CLASS_NAMES else (cls,)
-        found: set[str] = set()
         with self._lock:
-            for name in names:
-                found.update(self._members.get(name, ()))
-        return sorted(found)
+            return self._classes.entities_of(cls)
 
     def latest_of_entity(self, entity: str) -> dict[str, PropertyValue]:
         """Latest value of each property of ``entity``."""

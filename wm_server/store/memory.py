@@ -14,9 +14,9 @@ from typing import Any
 from pyoxigraph import RdfFormat, Store
 
 from wm_client.model import PropertyValue
-from wm_client.vocabulary import CLASS_NAMES, subclasses
 from wm_server.store import rdf_mapping as rdf
 from wm_server.store import rdf_text
+from wm_server.store.class_index import ClassIndex
 from wm_server.store.sparql import run_query
 
 _Key = tuple[float, str, int]
@@ -61,8 +61,7 @@ class MemoryStore:
         self._facts: dict[tuple[str, int], PropertyValue] = {}
         self._history: dict[str, dict[str, _History]] = {}
         self._max_seq: dict[str, int] = {}
-        self._class_of: dict[str, str] = {}
-        self._members: dict[str, set[str]] = {}
+        self._classes = ClassIndex()
         self._rdf: Store | None = None
         self._pending: list[PropertyValue] = []
         self._mirrored_latest: dict[tuple[str, str], PropertyValue] = {}
@@ -97,16 +96,7 @@ class MemoryStore:
         return new
 
     def _update_class(self, entity: str, latest: PropertyValue) -> None:
-        cls = latest.value
-        if not isinstance(cls, str):
-            return
-        old = self._class_of.get(entity)
-        if old == cls:
-            return
-        if old is not None:
-            self._members[old].discard(entity)
-        self._class_of[entity] = cls
-        self._members.setdefault(cls, set()).add(entity)
+        self._classes.note_latest_type(latest)
 
     # -- reads --------------------------------------------------------------------
 
@@ -135,16 +125,12 @@ class MemoryStore:
 
     def entity_class(self, entity: str) -> str | None:
         """The entity's most specific class (latest ``type`` value), if known."""
-        return self._class_of.get(entity)
+        return self._classes.class_of(entity)
 
     def entities_of(self, cls: str) -> list[str]:
         """Ids of entities whose class is ``cls`` or a subclass, sorted."""
-        names = subclasses(cls) if cls in CLASS_NAMES else (cls,)
-        found: set[str] = set()
         with self._lock:
-            for name in names:
-                found.update(self._members.get(name, ()))
-        return sorted(found)
+            return self._classes.entities_of(cls)
 
     def latest_of_entity(self, entity: str) -> dict[str, PropertyValue]:
         """Latest value of each property of ``entity``."""
