@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import random
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,9 +16,7 @@ from channel_sim.event_queue import EventHandle
 from channel_sim.observer import MissionObserver, Receipt
 from channel_sim.scenario import INSPECTION_ROLE, Scenario, ScenarioError, generate_targets
 from channel_sim.team_sim import SimTeam
-from channel_sim.vehicle_sim import VehicleSim, build_vehicle
-from planner.allocator import Allocator
-from planner.knowledge import check_method
+from channel_sim.vehicle_sim import VehicleSim, build_allocator, build_vehicle
 from planner.offline_optimum import offline_optimum
 from wm_client.api import WorldModel
 from wm_client.local import LocalClient
@@ -104,10 +101,7 @@ class MissionRun:
                                         seed=seed)
             for spec in self.specs
         }
-        self.allocator = Allocator(scenario.leader, check_method(scenario.method),
-                                   random.Random(f"allocator:{seed}"),
-                                   replan_period_s=scenario.replan_period_s,
-                                   service_m=scenario.inspection_service_m)
+        self.allocator = build_allocator(scenario, seed)
         self.leader_wm = LocalClient(self.team.service(scenario.leader))
         self.end_s: float | None = None
         self._allocator_handle: EventHandle | None = None

@@ -18,6 +18,7 @@ from channel_sim.scenario import (
 )
 from channel_sim.search_vehicle import SearchSensor, lawnmower_waypoints
 from planner.actions import GoTo, Idle, Inspect
+from planner.allocator import Allocator
 from planner.executor import InspectionExecutor
 from planner.knowledge import check_method
 from planner.roles import interests_for_role
@@ -229,3 +230,12 @@ def build_vehicle(scenario: Scenario, spec: VehicleSpec, targets: Sequence[Targe
         return InspectionVehicle(spec, scenario, truth, executor, start_s=start_s,
                                  declare_interests=declare_interests)
     raise ValueError(f"unknown role {spec.role!r} for vehicle {spec.vehicle}")
+
+
+def build_allocator(scenario: Scenario, seed: int, *,
+                    replan_period_s: float | None = None) -> Allocator:
+    """The leader's allocator for this scenario and seed, the same in both drivers."""
+    period_s = scenario.replan_period_s if replan_period_s is None else replan_period_s
+    return Allocator(scenario.leader, check_method(scenario.method),
+                     random.Random(f"allocator:{seed}"), replan_period_s=period_s,
+                     service_m=scenario.inspection_service_m)

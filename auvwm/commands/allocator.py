@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import random
 import sys
 import threading
 
@@ -35,8 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Allocate until SIGINT/SIGTERM; 0 on clean shutdown, 2 on bad options."""
     from channel_sim.scenario import ScenarioError
-    from planner.allocator import Allocator
-    from planner.knowledge import check_method
+    from channel_sim.vehicle_sim import build_allocator
     from planner.roles import LEADER, interests_for_role
     from wm_client.api import WorldModelError
     from wm_client.client import ZenohClient
@@ -48,11 +46,7 @@ def run(args: argparse.Namespace) -> int:
         if args.vehicle != scenario.leader:
             raise ValueError(f"the allocator runs on the leader {scenario.leader!r}, "
                              f"not {args.vehicle!r}")
-        period_s = scenario.replan_period_s if args.replan_period_s is None \
-            else args.replan_period_s
-        allocator = Allocator(scenario.leader, check_method(scenario.method),
-                              random.Random(f"allocator:{args.seed}"), replan_period_s=period_s,
-                              service_m=scenario.inspection_service_m)
+        allocator = build_allocator(scenario, args.seed, replan_period_s=args.replan_period_s)
     except (ValueError, ScenarioError) as exc:
         print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
         return 2
@@ -63,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
                             timeout_s=args.request_timeout_s),
         args.vehicle, stop, log,
     )
-    log("started", method=scenario.method, replan_period_s=period_s, seed=args.seed,
+    log("started", method=scenario.method, replan_period_s=allocator.replan_period_s,
+        seed=args.seed,
         time_scale=clock.time_scale, now_s=round(clock.now_s(), 3))
     steps = 0
     try:
