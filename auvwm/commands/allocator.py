@@ -5,17 +5,17 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import threading
 
-from auvwm.live.daemon_loop import JsonLog, RetryingWorldModel, install_stop_handlers, run_stepper
+from auvwm.live.daemon_loop import JsonLog, install_stop_handlers, run_stepper
 from auvwm.live.options import (
     add_clock_arguments,
     add_scenario_arguments,
     add_server_arguments,
     mission_clock,
     mission_scenario,
+    own_server_client,
+    report_bad_options,
 )
 
 COMMAND = "allocator"
@@ -48,15 +48,10 @@ def run(args: argparse.Namespace) -> int:
                              f"not {args.vehicle!r}")
         allocator = build_allocator(scenario, args.seed, replan_period_s=args.replan_period_s)
     except (ValueError, ScenarioError) as exc:
-        print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
-        return 2
+        return report_bad_options(exc)
     stop = threading.Event()
     install_stop_handlers(stop, log)
-    wm = RetryingWorldModel(
-        lambda: ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
-                            timeout_s=args.request_timeout_s),
-        args.vehicle, stop, log,
-    )
+    wm = own_server_client(args, stop, log)
     log("started", method=scenario.method, replan_period_s=allocator.replan_period_s,
         seed=args.seed,
         time_scale=clock.time_scale, now_s=round(clock.now_s(), 3))

@@ -6,14 +6,11 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import threading
 
 from auvwm.live.daemon_loop import (
     DaemonStopping,
     JsonLog,
-    RetryingWorldModel,
     install_stop_handlers,
     run_stepper,
 )
@@ -23,6 +20,8 @@ from auvwm.live.options import (
     add_server_arguments,
     mission_clock,
     mission_scenario,
+    own_server_client,
+    report_bad_options,
 )
 
 COMMAND = "vehicle"
@@ -43,7 +42,6 @@ def run(args: argparse.Namespace) -> int:
     from auvwm.live.resume import resume_vehicle
     from channel_sim.scenario import ScenarioError, generate_targets
     from channel_sim.vehicle_sim import build_vehicle
-    from wm_client.client import ZenohClient
 
     log = JsonLog("vehicle", args.vehicle)
     try:
@@ -60,15 +58,10 @@ def run(args: argparse.Namespace) -> int:
         behaviour = build_vehicle(scenario, spec, generate_targets(scenario, args.seed),
                                   method=scenario.method, seed=args.seed)
     except (ValueError, ScenarioError) as exc:
-        print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
-        return 2
+        return report_bad_options(exc)
     stop = threading.Event()
     install_stop_handlers(stop, log)
-    wm = RetryingWorldModel(
-        lambda: ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
-                            timeout_s=args.request_timeout_s),
-        args.vehicle, stop, log,
-    )
+    wm = own_server_client(args, stop, log)
     log("started", role=args.role, method=scenario.method, targets=scenario.targets,
         seed=args.seed, time_scale=clock.time_scale, now_s=round(clock.now_s(), 3))
     steps = 0

@@ -5,9 +5,13 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import sys
+import threading
 from typing import TYPE_CHECKING
 
+from auvwm.live.daemon_loop import JsonLog, RetryingWorldModel
 from wm_client.clock import MissionClock
 
 if TYPE_CHECKING:  # the mission modules pull in numpy/scikit-learn: import them lazily
@@ -71,3 +75,21 @@ def mission_scenario(args: argparse.Namespace) -> Scenario:
     if targets is not None:
         changes["targets"] = targets
     return scenario.with_overrides(**changes) if changes else scenario
+
+
+def own_server_client(args: argparse.Namespace, stop: threading.Event,
+                      log: JsonLog) -> RetryingWorldModel:
+    """The daemon's world model: its own server (``--connect``), retried across restarts."""
+    from wm_client.client import ZenohClient
+
+    return RetryingWorldModel(
+        lambda: ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
+                            timeout_s=args.request_timeout_s),
+        args.vehicle, stop, log,
+    )
+
+
+def report_bad_options(exc: Exception) -> int:
+    """Print a daemon's option error as one JSON line on stderr; returns exit code 2."""
+    print(json.dumps({"event": "bad_options", "error": str(exc)}), file=sys.stderr)
+    return 2
