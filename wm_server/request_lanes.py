@@ -2,7 +2,9 @@
 # lane (cheap ops, slow reads, SPARQL), each lane has its own worker threads and a queue
 # bounded both in requests and in payload bytes; a request that does not fit is answered
 # `busy` at once, and a payload over the request limit is answered `bad_request` before
-# it is copied out of Zenoh. Zenoh callbacks only queue; replies never raise.
+# it is copied out of Zenoh. Zenoh callbacks only queue, except for a lane without
+# threads: its one op (`latest`, a lock-free look-up) is answered in the callback itself.
+# Replies never raise.
 """Request lanes of the ``auvwm server`` daemon: bounded queues with their own workers."""
 
 from __future__ import annotations
@@ -49,8 +51,11 @@ class LaneSpec:
 
 
 LANES: tuple[LaneSpec, ...] = (
+    # No threads: answered on the Zenoh thread that received it, with no hand-over to a
+    # worker. Only for an op that never blocks and costs microseconds (a dict lookup).
+    LaneSpec("inline", ("latest",), 0, 0, 0),
     # Several threads: an assert waiting for its fsync must not hold up a `latest`.
-    LaneSpec("fast", ("assert", "latest", "stats", "interest", "liveness", "backlog"), 4, 1000,
+    LaneSpec("fast", ("assert", "stats", "interest", "liveness", "backlog"), 4, 1000,
              64 * 1024 * 1024),
     LaneSpec("slow", ("history", "entities"), 1, 100, 4 * 1024 * 1024),
     LaneSpec("query", ("sparql",), 1, 16, 1024 * 1024),
@@ -80,7 +85,13 @@ class Lane:
             thread.start()
 
     def submit(self, op: str, query: Query) -> None:
-        """Queue ``query`` if it fits (called on a Zenoh thread; never blocks)."""
+        """Queue ``query`` if it fits (called on a Zenoh thread; never blocks); a lane
+        with no threads answers it here instead."""
+        if not self._threads:
+            _answer(query, self._handler(op, query.payload))
+            with self._lock:
+                self.counters["served"] += 1
+            return
         size = len(query.payload)
         with self._lock:
             fits = (self._queued < self.spec.max_queued

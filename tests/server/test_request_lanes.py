@@ -10,7 +10,7 @@ import time
 
 from tests.helpers.waiting import wait_for
 from wm_client.wire import unpack
-from wm_server.request_lanes import LaneSpec, RequestRouter
+from wm_server.request_lanes import LANES, LaneSpec, RequestRouter
 
 
 class FakeQuery:
@@ -127,3 +127,31 @@ def test_every_api_op_has_a_lane_and_an_access_rule() -> None:
     laned = [op for spec in LANES for op in spec.ops]
     assert sorted(laned) == sorted(OPS), "an op without a lane (or a lane op that is gone)"
     assert sorted((*READ_OPS, *WRITE_OPS)) == sorted(OPS), "an op no role may call"
+
+
+def test_a_lane_without_threads_answers_on_the_receiving_thread() -> None:
+    # `latest` is answered on the Zenoh thread that received it: no hand-over to a worker,
+    # whose wake-up is what a busy indexer or a SPARQL worker delays.
+    answered_on: list[int] = []
+
+    def handler(op: str, payload: bytes) -> bytes:
+        answered_on.append(threading.get_ident())
+        return b"\x80"
+
+    router = RequestRouter(handler, max_request_bytes=100,
+                           specs=(LaneSpec("inline", ("latest",), 0, 0, 0),))
+    router.start()
+    query = FakeQuery(b"\x80")
+    router.submitter("latest")(query)
+    assert query.answered.is_set() and _code(query) == "ok"
+    assert answered_on == [threading.get_ident()]
+    assert router.stats()["inline"]["served"] == 1
+    oversized = FakeQuery(b"", payload_bytes=101)  # the size limit still applies first
+    router.submitter("latest")(oversized)
+    assert _code(oversized) == "bad_request" and len(answered_on) == 1
+    router.stop(time.monotonic() + 1.0)
+
+
+def test_only_latest_is_answered_inline_in_the_daemon() -> None:
+    inline = [spec for spec in LANES if spec.threads == 0]
+    assert [spec.ops for spec in inline] == [("latest",)]
