@@ -19,6 +19,8 @@ from typing import IO, Any
 
 import msgpack
 
+CHILD_NICE = 10
+"""Scheduling nice value of the worker from its first instruction on."""
 FRAME = struct.Struct(">I")
 MAX_FRAME_BYTES = 1 << 20
 """Largest request the worker reads (a query is at most 20,000 characters)."""
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--memory-bytes", type=int, default=0,
                         help="address-space limit of this process (0: none)")
     args = parser.parse_args(argv)
-    os.nice(10)
+    os.setpriority(os.PRIO_PROCESS, 0, max(os.getpriority(os.PRIO_PROCESS, 0), CHILD_NICE))
     if args.memory_bytes > 0:
         resource.setrlimit(resource.RLIMIT_AS, (args.memory_bytes, args.memory_bytes))
     serve(sys.stdin.buffer, sys.stdout.buffer, isolated)

@@ -24,7 +24,7 @@ from typing import IO, Any
 import msgpack
 
 from wm_client.model import InvalidKnowledge
-from wm_server.sparql_child import FRAME
+from wm_server.sparql_child import CHILD_NICE, FRAME
 from wm_server.store.durable import DurableStore
 from wm_server.store.sparql import MAX_RESULT_BYTES, MAX_ROWS, check_query
 
@@ -41,13 +41,22 @@ class QueryTimeout(InvalidKnowledge):
     code = "query_timeout"
 
 
+_START_CHILD_AT_LOW_PRIORITY = (
+    "import os, runpy\n"
+    f"os.setpriority(os.PRIO_PROCESS, 0, max(os.getpriority(os.PRIO_PROCESS, 0), {CHILD_NICE}))\n"
+    "runpy.run_module('wm_server.sparql_child', run_name='__main__', alter_sys=True)\n")
+"""The child's command: lowered before the interpreter imports pyoxigraph and opens the
+snapshot, so that starting a replacement worker competes with no request thread."""
+
+
 class _Worker:
     """One child process and the pipes to it."""
 
     def __init__(self, memory_bytes: int) -> None:
         self.started = time.monotonic()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "wm_server.sparql_child", "--memory-bytes", str(memory_bytes)],
+            [sys.executable, "-c", _START_CHILD_AT_LOW_PRIORITY, "--memory-bytes",
+             str(memory_bytes)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, start_new_session=True,
         )
         self.ready = False

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from collections.abc import Iterator
@@ -15,6 +16,7 @@ import pytest
 
 from tests.helpers.waiting import wait_for
 from wm_client.model import InvalidKnowledge, PropertyValue
+from wm_server.sparql_child import CHILD_NICE
 from wm_server.sparql_runner import QueryTimeout, SparqlRunner
 from wm_server.store import DurableStore
 
@@ -206,3 +208,15 @@ def test_close_kills_a_query_under_way_instead_of_waiting_for_its_limit(
     thread.join(10.0)
     assert time.monotonic() - started < 5.0  # not the 30 s time limit
     assert not thread.is_alive() and errors
+
+
+def test_the_worker_runs_at_low_priority_from_its_start(runner: SparqlRunner) -> None:
+    # Lowered before its interpreter imports anything: a replacement worker starting after
+    # a cancelled query must not compete with request threads while it loads pyoxigraph.
+    runner.run("ASK { ?s ?p ?o }")
+    worker = runner._worker
+    assert worker is not None
+    assert os.getpriority(os.PRIO_PROCESS, worker.proc.pid) >= CHILD_NICE
+    with open(f"/proc/{worker.proc.pid}/cmdline", "rb") as handle:
+        argv = handle.read().split(b"\0")
+    assert argv[1] == b"-c" and argv[2].index(b"setpriority") < argv[2].index(b"run_module")
