@@ -22,6 +22,7 @@ from pyoxigraph import DefaultGraph, Store
 from wm_client.model import PropertyValue
 from wm_server.store import rdf_mapping as rdf
 from wm_server.store.class_index import ClassIndex
+from wm_server.store.gil_slices import free_in_slices
 from wm_server.store.group_commit import GroupCommit, check_durability
 from wm_server.store.indexer import Indexer
 from wm_server.store.open_indexes import load_indexes
@@ -219,6 +220,8 @@ class DurableStore:
                     self._pending_keys.difference_update((pv.source, pv.seq) for pv in values)
                     self._pending_count -= len(values)
                 self._changed.notify_all()
+            for _end, values in chunks:  # the last references to a round's values
+                free_in_slices(values)
             return True
 
     def _index_all(self) -> None:

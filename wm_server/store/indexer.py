@@ -16,6 +16,7 @@ from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, QuerySolutions, R
 from wm_client.model import PropertyValue
 from wm_server.store import rdf_mapping as rdf
 from wm_server.store import rdf_text
+from wm_server.store.gil_slices import line_reader
 from wm_server.store.sparql import PREFIXES
 from wm_server.store.wal import Position
 
@@ -86,7 +87,7 @@ class Indexer:
             if pv.seq > seqs.get(pv.source, self.recorded_max_seq.get(pv.source, 0)):
                 seqs[pv.source] = pv.seq
         # Not one transaction, but a crash here is repaired by replaying the log at open.
-        self.store.bulk_load("".join(lines), format=RdfFormat.N_TRIPLES, lenient=True)
+        self.store.bulk_load(line_reader(lines), format=RdfFormat.N_TRIPLES, lenient=True)
         insert: list[str] = []
         delete: list[str] = []
         for key, pv in newest.items():
