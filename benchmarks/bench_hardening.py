@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -199,6 +201,24 @@ def latency_phases(tmp: Path, secrets: Path, total: int) -> dict[str, Any]:
     return out
 
 
+LATENCY_GOAL_P99_MS = 2.0
+GOAL_PHASES = ("latest_idle", "latest_while_indexing", "latest_during_hostile_query")
+
+
+def latency_verdict(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per goal phase: each run's p99, their median and range, runs within the goal, and
+    PASS/FAIL on the median run."""
+    verdict: dict[str, Any] = {}
+    for phase in GOAL_PHASES:
+        p99s = sorted(run[phase]["p99_ms"] for run in runs)
+        median = statistics.median(p99s)
+        verdict[phase] = {
+            "p99_ms_per_run": p99s, "median_p99_ms": round(median, 3),
+            "runs_within_goal": f"{sum(p <= LATENCY_GOAL_P99_MS for p in p99s)}/{len(p99s)}",
+            "verdict": "PASS" if median <= LATENCY_GOAL_P99_MS else "FAIL"}
+    return verdict
+
+
 def assert_rates(tmp: Path, secrets: Path, seconds: float) -> dict[str, Any]:
     """Sustained assert rate (4 writers, batches of 1000, until indexed) and one writer's
     single-value assert latency, per --durability."""
@@ -270,13 +290,30 @@ def main() -> int:
     parser.add_argument("--rate-s", type=float, default=15.0, help="seconds per rate run")
     parser.add_argument("--load-s", type=float, default=30.0, help="load test seconds")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="latency runs, each on a fresh server (the verdict takes the "
+                             "median run's p99: one run's p99 moves with this machine's noise)")
+    parser.add_argument("--only", choices=("latency", "rates", "load"), action="append",
+                        help="run only these parts (repeatable; default: all three)")
     args = parser.parse_args()
     results: dict[str, Any] = {"load_average_1min_before": round(os.getloadavg()[0], 2)}
     with tempfile.TemporaryDirectory(prefix="bench-hardening-") as tmp:
         secrets = api_secrets(Path(tmp) / "secrets")
-        results["latency"] = latency_phases(Path(tmp), secrets, args.total)
-        results["assert_rates"] = assert_rates(Path(tmp), secrets, args.rate_s)
-        results["load_test"] = load_test(Path(tmp), secrets, args.load_s)
+        parts = args.only or ["latency", "rates", "load"]
+        if "latency" in parts:
+            runs = []
+            for run in range(args.repeat):
+                print(f"latency run {run + 1}/{args.repeat} ...", file=sys.stderr, flush=True)
+                run_dir = Path(tmp) / f"run{run}"
+                run_dir.mkdir()
+                runs.append(latency_phases(run_dir, secrets, args.total))
+                shutil.rmtree(run_dir)  # 10^6 values take a few hundred MB
+            results["latency"] = runs[0] if len(runs) == 1 else runs
+            results["latency_verdict"] = latency_verdict(runs)
+        if "rates" in parts:
+            results["assert_rates"] = assert_rates(Path(tmp), secrets, args.rate_s)
+        if "load" in parts:
+            results["load_test"] = load_test(Path(tmp), secrets, args.load_s)
     results["load_average_1min_after"] = round(os.getloadavg()[0], 2)
     results["cpu_count"] = os.cpu_count()
     if args.json:
