@@ -110,6 +110,14 @@ def latest_samples(client: ZenohClient, rng: random.Random, keep_going: Any,
     return samples
 
 
+def join_or_fail(thread: threading.Thread, timeout_s: float, what: str) -> None:
+    """Join ``thread``; RuntimeError if it is still running after ``timeout_s`` (a hung
+    server must fail the benchmark, not hang it)."""
+    thread.join(timeout_s)
+    if thread.is_alive():
+        raise RuntimeError(f"{what} did not finish within {timeout_s:g} s")
+
+
 def summary(samples: list[float]) -> dict[str, float]:
     return {"n": len(samples), "p50_ms": round(percentile_ms(samples, 0.5), 3),
             "p99_ms": round(percentile_ms(samples, 0.99), 3)}
@@ -159,7 +167,7 @@ def latency_phases(tmp: Path, secrets: Path, total: int) -> dict[str, Any]:
                 time.sleep(0.05)
             out["latest_while_writing_and_indexing"] = summary(
                 latest_samples(client, rng, lambda: not done.is_set(), 500))
-            thread.join()
+            join_or_fail(thread, 600.0, "the writer")
             out["backlog_when_writes_stopped"] = backlog()
             s2 = slots()
             out["latest_while_indexing"] = summary(
@@ -188,7 +196,7 @@ def latency_phases(tmp: Path, secrets: Path, total: int) -> dict[str, Any]:
             time.sleep(0.5)
             out["latest_during_hostile_query"] = summary(
                 latest_samples(client, rng, attacker.is_alive, 1000))
-            attacker.join()
+            join_or_fail(attacker, 120.0, "the hostile client")
             s4 = slots()
             out["latest_during_hostile_query"]["slots"] = s4[0] - s3[0]
             out["latest_during_hostile_query"]["slots_missed"] = s4[1] - s3[1]
@@ -257,7 +265,7 @@ def assert_rates(tmp: Path, secrets: Path, seconds: float) -> dict[str, Any]:
                 stop.wait(seconds)
                 stop.set()
                 for t in threads:
-                    t.join()
+                    join_or_fail(t, 120.0, "a writer")
                 acked_s = time.perf_counter() - started
                 client.sparql("ASK { ?s ?p ?o }")
                 sustained_s = time.perf_counter() - started
