@@ -29,9 +29,10 @@ def as_point(value: object) -> Point | None:
 class PositionTable:
     """The latest reported position of each vehicle (the live proxy's view of the sea).
 
-    ``update`` keeps a report only if it is newer than the one held, so reports that
-    arrive out of order never move a vehicle back in time. Not thread-safe: the proxy
-    updates and reads it from its one loop thread.
+    ``update`` keeps a report unless it is older than the one held (one with the same
+    timestamp replaces it), so reports that arrive out of order never move a vehicle back
+    in time. Positions given at construction rank below every report. Not thread-safe:
+    the proxy updates and reads it from its one loop thread.
     """
 
     def __init__(self, initial: Mapping[str, Point] | None = None) -> None:
@@ -46,8 +47,9 @@ class PositionTable:
         self.rejected = 0
 
     def update(self, vehicle: str, position_m: object, timestamp_s: float) -> bool:
-        """Record ``vehicle`` at ``position_m`` as of ``timestamp_s``; False (and counted
-        in ``rejected``) if the position is malformed or older than the one held."""
+        """Record ``vehicle`` at ``position_m`` as of ``timestamp_s``. False if the
+        position or the timestamp is malformed (counted in ``rejected``) or the report is
+        older than the one held (not counted: reordering is normal on the link)."""
         point = as_point(position_m)
         if point is None or not math.isfinite(timestamp_s):
             self.rejected += 1

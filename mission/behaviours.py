@@ -288,21 +288,16 @@ def build_vehicle(scenario: Scenario, spec: VehicleSpec, targets: Sequence[Targe
 
 def build_allocator(scenario: Scenario, seed: int, *, vehicle: str | None = None,
                     replan_period_s: float | None = None) -> LeadershipAllocator:
-    """(See below.) ValueError for the auction method, which has no allocator."""
-    if scenario.method == "auction":
-        raise ValueError("the auction method has no allocator: inspection vehicles bid")
-    return _build_allocator(scenario, seed, vehicle=vehicle, replan_period_s=replan_period_s)
-
-
-def _build_allocator(scenario: Scenario, seed: int, *, vehicle: str | None,
-                     replan_period_s: float | None) -> LeadershipAllocator:
     """The allocator of ``vehicle`` (default: the scenario's leader) for this scenario and
     seed, the same in both drivers: it allocates while ``vehicle`` leads, else stands by.
+    ValueError for the auction method, which has no allocator.
 
     It gives up on a suspected vehicle after an executor check period beyond its
     threshold (the vehicle notices it lost the leader first), and checks liveness and
     leadership every executor check period.
     """
+    if scenario.method == "auction":
+        raise ValueError("the auction method has no allocator: inspection vehicles bid")
     me = scenario.leader if vehicle is None else vehicle
     period_s = scenario.replan_period_s if replan_period_s is None else replan_period_s
     seed_text = f"allocator:{seed}" if me == scenario.leader else f"allocator:{seed}:{me}"

@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from mission.fault_experiment import FAULT_LABELS, FAULTS, mean_ci, wilson
+from mission.plots import save_figure
 
 
 def _select(rows: Sequence[dict[str, Any]], **match: Any) -> list[dict[str, Any]]:
@@ -65,10 +66,7 @@ def write_fault_figure(out: Path, rows: Sequence[dict[str, Any]], methods: Seque
         axes[1][col].set_ylim(0, 105)
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    path = out / "faults.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "faults.png")
 
 
 def render_fault_report(rows: Sequence[dict[str, Any]], methods: Sequence[str],

@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from planner.tsp import distance_m
 from wm_client.api import LinkBusy, WorldModel
@@ -31,16 +31,27 @@ def wire_bid(value: float) -> float:
     return round(value * _BID_SCALE) / _BID_SCALE
 
 
-def newest_bid_values(values: Sequence[PropertyValue]) -> dict[str, PropertyValue]:
-    """Bidder (bare id) -> its newest ``bid`` value (the fact) among a task's values."""
+def newest_per_source(values: Sequence[PropertyValue], accepts: Callable[[object], bool]
+                      ) -> dict[str, PropertyValue]:
+    """Writer (bare id) -> its newest value (by timestamp, then seq) among ``values`` whose
+    value ``accepts``; the others are ignored (a peer's malformed write)."""
     newest: dict[str, PropertyValue] = {}
     for pv in values:
-        if not isinstance(pv.value, int | float) or isinstance(pv.value, bool):
+        if not accepts(pv.value):
             continue
         old = newest.get(pv.source)
         if old is None or (pv.timestamp_s, pv.seq) > (old.timestamp_s, old.seq):
             newest[pv.source] = pv
     return newest
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def newest_bid_values(values: Sequence[PropertyValue]) -> dict[str, PropertyValue]:
+    """Bidder (bare id) -> its newest ``bid`` value (the fact) among a task's values."""
+    return newest_per_source(values, _is_number)
 
 
 def latest_bids(values: Sequence[PropertyValue]) -> dict[str, float]:

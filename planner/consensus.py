@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-from planner.auction import newest_bid_values, winning_bid
+from planner.auction import newest_bid_values, newest_per_source, winning_bid
 from planner.knowledge import (
     INSPECTION_CAPABILITY,
     TaskView,
@@ -33,13 +33,7 @@ def fact_label(pv: PropertyValue) -> str:
 
 def newest_votes(values: Sequence[PropertyValue]) -> dict[str, str]:
     """Voter (bare id) -> the label of its newest vote among a task's ``vote`` values."""
-    newest: dict[str, PropertyValue] = {}
-    for pv in values:
-        if not isinstance(pv.value, str):
-            continue
-        old = newest.get(pv.source)
-        if old is None or (pv.timestamp_s, pv.seq) > (old.timestamp_s, old.seq):
-            newest[pv.source] = pv
+    newest = newest_per_source(values, lambda value: isinstance(value, str))
     return {voter: str(pv.value) for voter, pv in newest.items()}
 
 
