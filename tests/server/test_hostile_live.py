@@ -17,6 +17,7 @@ from typing import Any
 
 import pytest
 
+from tests.helpers.waiting import wait_for
 from wm_client.api import RequestRejected
 from wm_client.client import ZenohClient
 from wm_client.model import NewValue
@@ -52,10 +53,12 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
 def _link_stats(endpoint: str) -> dict[str, Any]:
     import json
 
+    # A query sent as soon as a session opens can miss the queryable (its declaration
+    # has not reached the new session yet): ask until it answers.
     with Session.open(mode="client", connect=[endpoint]) as session:
-        result = session.query("auvwm/sauv1/link/stats", b"", 2.0)
-    assert result.replies, "no link stats"
-    out: dict[str, Any] = json.loads(result.replies[0])
+        replies = wait_for(lambda: session.query("auvwm/sauv1/link/stats", b"", 2.0).replies,
+                           10.0, "the link stats queryable")
+    out: dict[str, Any] = json.loads(replies[0])
     return out
 
 
@@ -97,6 +100,49 @@ def test_a_hostile_query_delays_neither_cheap_ops_nor_the_link(server: LiveServe
         assert link_after["slots_missed"] == link_before["slots_missed"]
         assert victim.sparql("SELECT (COUNT(?s) AS ?n) WHERE { ?s a ont:Target }") == [{"n": 1}]
         assert victim.stats()["sparql"]["timeouts"] == 1
+
+
+def test_a_flood_of_latest_starves_neither_other_clients_nor_the_link(server: LiveServer
+                                                                      ) -> None:
+    # `latest` is answered on the Zenoh thread that received it, with no lane queue to
+    # bound it: a client flooding it from eight threads must only slow itself down.
+    with ZenohClient(server.endpoint, "sauv1", timeout_s=10.0) as victim:
+        victim.assert_values([NewValue("target/2", "type", "Target", 0.0)])
+        link_before = _link_stats(server.endpoint)
+        served_before = victim.stats()["lanes"]["inline"]["served"]
+        stop = threading.Event()
+        flooded = [0] * 8
+
+        def flood(index: int) -> None:
+            with Session.open(mode="client", connect=[server.endpoint]) as session:
+                request = pack({"entity": "target/2", "prop": "type"})
+                while not stop.is_set():
+                    result = session.query("auvwm/sauv1/wm/latest", request, 5.0)
+                    flooded[index] += len(result.replies)
+
+        threads = [threading.Thread(target=flood, args=(i,)) for i in range(8)]
+        for thread in threads:
+            thread.start()
+        try:
+            started = time.monotonic()
+            worst_s, ops = 0.0, 0
+            while time.monotonic() - started < 4.0:
+                t0 = time.monotonic()
+                victim.stats()
+                victim.assert_raw([["target/2", "name", f"n{ops}", None]])
+                assert victim.latest("target/2", "name") is not None
+                worst_s = max(worst_s, (time.monotonic() - t0) / 3)
+                ops += 1
+        finally:
+            stop.set()
+            for thread in threads:
+                thread.join(10.0)
+        assert sum(flooded) > 100, flooded  # the flood was answered, not refused
+        assert victim.stats()["lanes"]["inline"]["served"] - served_before >= sum(flooded)
+        assert ops > 10 and worst_s < 0.5, (ops, worst_s)
+        link_after = _link_stats(server.endpoint)
+        assert link_after["slots"] > link_before["slots"]
+        assert link_after["slots_missed"] == link_before["slots_missed"]
 
 
 def test_service_is_refused_at_once_and_the_server_stays_responsive(server: LiveServer
