@@ -24,7 +24,7 @@ from wm_server.store import rdf_mapping as rdf
 from wm_server.store.class_index import ClassIndex
 from wm_server.store.gil_slices import free_in_slices
 from wm_server.store.group_commit import GroupCommit, check_durability
-from wm_server.store.indexer import Indexer
+from wm_server.store.indexer import Indexer, PreparedBatch, prepare_batch
 from wm_server.store.open_indexes import load_indexes
 from wm_server.store.sparql import run_query
 from wm_server.store.wal import Position, WriteAheadLog, encode_batch
@@ -65,7 +65,7 @@ class DurableStore:
         self._count: int | None = None
         self._version = 0  # bumped by every add() that stored something
         # Logged batches not yet in the RDF store, oldest first, and their keys.
-        self._pending: deque[tuple[Position, list[PropertyValue]]] = deque()
+        self._pending: deque[PreparedBatch] = deque()
         self._pending_keys: set[tuple[str, int]] = set()
         self._pending_count = 0
         self._indexer = Indexer(self._store)
@@ -155,7 +155,10 @@ class DurableStore:
         return len(new)
 
     def _queue(self, end: Position, values: list[PropertyValue]) -> None:
-        self._pending.append((end, values))
+        # Before _note() sees the values: an Attribute is new if nothing held it so far.
+        latest = self._latest
+        self._pending.append(prepare_batch(
+            end, values, lambda entity, prop: prop in latest.get(entity, {})))
         self._pending_keys.update((pv.source, pv.seq) for pv in values)
         self._pending_count += len(values)
 
@@ -207,21 +210,23 @@ class DurableStore:
         """Index the oldest pending batches (up to a round's worth); False if none."""
         with self._indexer.lock:
             with self._lock:
-                chunks = self._indexer.take(self._pending)
-            if not chunks:
+                batches = self._indexer.take(self._pending)
+            if not batches:
                 return False
-            self._indexer.index([pv for _end, values in chunks for pv in values])
+            self._indexer.index(batches)
             if self._commit is not None:
                 self._db.flush()  # the RDF store holds these on disk before the log lets go
             with self._lock:
-                self._wal.checkpoint(chunks[-1][0])
-                for _end, values in chunks:
+                self._wal.checkpoint(batches[-1].end)
+                for batch in batches:
                     self._pending.popleft()
-                    self._pending_keys.difference_update((pv.source, pv.seq) for pv in values)
-                    self._pending_count -= len(values)
+                    self._pending_keys.difference_update(
+                        (pv.source, pv.seq) for pv in batch.values)
+                    self._pending_count -= len(batch.values)
                 self._changed.notify_all()
-            for _end, values in chunks:  # the last references to a round's values
-                free_in_slices(values)
+            for batch in batches:  # the last references to a round's values and lines
+                free_in_slices(batch.values)
+                free_in_slices(batch.lines)
             return True
 
     def _index_all(self) -> None:
@@ -231,10 +236,10 @@ class DurableStore:
         with self._lock:
             if not self._pending:
                 return
-            last = self._pending[-1][0]
+            last = self._pending[-1].end
         while True:
             with self._lock:
-                if not self._pending or self._pending[0][0] > last:
+                if not self._pending or self._pending[0].end > last:
                     return
             if not self._index_round():
                 return
@@ -280,8 +285,8 @@ class DurableStore:
         with self._lock:
             _ = self._db  # raises if closed
             found: dict[tuple[str, int], PropertyValue] = {}
-            for _end, values in self._pending:  # before the RDF read (see _contains)
-                for pv in values:
+            for batch in self._pending:  # before the RDF read (see _contains)
+                for pv in batch.values:
                     if pv.entity == entity and pv.prop == prop and (
                             start_s is None or pv.timestamp_s >= start_s) and (
                             end_s is None or pv.timestamp_s <= end_s):

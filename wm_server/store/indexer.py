@@ -1,15 +1,18 @@
-# Rule: the durable store's RDF writer. It turns logged PropertyValues into RDF in large
-# rounds: one bulk load of their triples (and new Attribute nodes), then one transaction
-# that moves the latest links and max-seq records. A round interrupted by a crash is
-# simply done again from the write-ahead log (RDF is a set: re-adding is harmless).
-# It also holds the RDF-side reads of the store (history query, full scan).
+# Rule: the durable store's RDF writer. A logged batch is prepared when it is logged, in
+# the writer's thread: its N-Triples text and its newest value per Attribute. Indexing
+# then works in large rounds that are mostly moving bytes: one bulk load of the prepared
+# text, then one transaction that moves the latest links and max-seq records. (Per-value
+# Python work in the background indexer held the GIL that every request needs.) A round
+# interrupted by a crash is simply done again from the write-ahead log (RDF is a set:
+# re-adding is harmless). It also holds the RDF-side reads (history query, full scan).
 """Indexer: writes batches of PropertyValues into the pyoxigraph store and reads them."""
 
 from __future__ import annotations
 
 import threading
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 from pyoxigraph import DefaultGraph, Literal, NamedNode, Quad, QuerySolutions, RdfFormat, Store
 
@@ -24,7 +27,44 @@ ROUND_VALUES = 200_000
 """A round indexes whole logged batches up to about this many values."""
 _DEFAULT = DefaultGraph()
 
-Chunk = tuple[Position, list[PropertyValue]]
+
+
+@dataclass(slots=True)
+class PreparedBatch:
+    """A logged batch and what indexing it needs, computed once when it is logged."""
+
+    end: Position
+    """Where the batch's record ends in the write-ahead log."""
+    values: list[PropertyValue]
+    lines: list[str]
+    """N-Triples of the values, and of the Attribute nodes the batch is the first to need."""
+    newest: dict[tuple[str, str], PropertyValue]
+    """The newest value of each Attribute among ``values``."""
+    max_seq: dict[str, int]
+    """The highest seq of each source among ``values``."""
+
+
+def prepare_batch(end: Position, values: list[PropertyValue],
+                  has_attribute: Callable[[str, str], bool]) -> PreparedBatch:
+    """``values`` (logged, ending at ``end``) made ready to index. ``has_attribute(entity,
+    prop)`` says whether an earlier batch or the RDF store already has the Attribute's
+    node (a wrong True would leave it out; a wrong False only repeats its triples)."""
+    lines: list[str] = []
+    newest: dict[tuple[str, str], PropertyValue] = {}
+    max_seq: dict[str, int] = {}
+    for pv in values:
+        lines.append(rdf_text.pv_lines(pv))
+        key = (pv.entity, pv.prop)
+        current = newest.get(key)
+        if current is None:
+            if not has_attribute(pv.entity, pv.prop):
+                lines.append(rdf_text.attribute_lines(pv.entity, pv.prop))
+            newest[key] = pv
+        elif rdf.sort_key(pv) > rdf.sort_key(current):
+            newest[key] = pv
+        if pv.seq > max_seq.get(pv.source, 0):
+            max_seq[pv.source] = pv.seq
+    return PreparedBatch(end, values, lines, newest, max_seq)
 
 
 class Indexer:
@@ -55,37 +95,38 @@ class Indexer:
         """Drop the reference to the store (so closing it releases its lock)."""
         self._store = None
 
-    def take(self, pending: deque[Chunk]) -> list[Chunk]:
-        """The oldest pending chunks making up one round (left in ``pending``)."""
-        chunks: list[Chunk] = []
+    def take(self, pending: deque[PreparedBatch]) -> list[PreparedBatch]:
+        """The oldest pending batches making up one round (left in ``pending``)."""
+        batches: list[PreparedBatch] = []
         total = 0
-        for chunk in pending:
-            if chunks and total + len(chunk[1]) > self.round_values:
+        for batch in pending:
+            if batches and total + len(batch.values) > self.round_values:
                 break
-            chunks.append(chunk)
-            total += len(chunk[1])
-        return chunks
+            batches.append(batch)
+            total += len(batch.values)
+        return batches
 
-    def index(self, values: list[PropertyValue]) -> None:
-        """Write ``values`` (not yet in the store, or partly after a crash) into RDF."""
+    def index(self, batches: list[PreparedBatch]) -> None:
+        """Write ``batches`` (not yet in the store, or partly after a crash) into RDF.
+
+        The Python work here is per Attribute and source of each batch, not per value.
+        """
         lines: list[str] = []
+        for batch in batches:
+            lines.extend(batch.lines)
+        linked = self.linked
         newest: dict[tuple[str, str], PropertyValue] = {}
         seqs: dict[str, int] = {}
-        linked = self.linked
-        for pv in values:
-            lines.append(rdf_text.pv_lines(pv))
-            key = (pv.entity, pv.prop)
-            current = newest.get(key)
-            if current is None:
-                current = linked.get(key)
-                if current is None:
-                    lines.append(rdf_text.attribute_lines(pv.entity, pv.prop))
-            if current is None or rdf.sort_key(pv) > rdf.sort_key(current):
-                newest[key] = pv
-            elif key not in newest:
-                newest[key] = current
-            if pv.seq > seqs.get(pv.source, self.recorded_max_seq.get(pv.source, 0)):
-                seqs[pv.source] = pv.seq
+        for batch in batches:
+            for key, pv in batch.newest.items():
+                current = newest.get(key) or linked.get(key)
+                if current is None or rdf.sort_key(pv) > rdf.sort_key(current):
+                    newest[key] = pv
+                elif key not in newest:
+                    newest[key] = current
+            for source, seq in batch.max_seq.items():
+                if seq > seqs.get(source, self.recorded_max_seq.get(source, 0)):
+                    seqs[source] = seq
         # Not one transaction, but a crash here is repaired by replaying the log at open.
         self.store.bulk_load(line_reader(lines), format=RdfFormat.N_TRIPLES, lenient=True)
         insert: list[str] = []
