@@ -41,7 +41,9 @@ class Query(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class LaneSpec:
-    """A lane's ops, worker threads and queue bounds."""
+    """A lane's ops, worker threads and queue bounds. A lane with no threads answers in
+    the Zenoh callback; its ``max_queued_bytes`` is then the largest payload it decodes
+    there (a bigger one is refused unread, so it cannot hold that thread up)."""
 
     name: str
     ops: tuple[str, ...]
@@ -52,8 +54,9 @@ class LaneSpec:
 
 LANES: tuple[LaneSpec, ...] = (
     # No threads: answered on the Zenoh thread that received it, with no hand-over to a
-    # worker. Only for an op that never blocks and costs microseconds (a dict lookup).
-    LaneSpec("inline", ("latest",), 0, 0, 0),
+    # worker. Only for an op that never blocks and costs microseconds (a dict lookup);
+    # a valid `latest` request is under 300 bytes (ids are at most 97 characters).
+    LaneSpec("inline", ("latest",), 0, 0, 4096),
     # Several threads: an assert waiting for its fsync must not hold up a `latest`.
     LaneSpec("fast", ("assert", "stats", "interest", "liveness", "backlog"), 4, 1000,
              64 * 1024 * 1024),
@@ -88,6 +91,11 @@ class Lane:
         """Queue ``query`` if it fits (called on a Zenoh thread; never blocks); a lane
         with no threads answers it here instead."""
         if not self._threads:
+            if query.payload_bytes > self.spec.max_queued_bytes:
+                _answer(query, error_reply(
+                    "bad_request", f"a {op} request is at most {self.spec.max_queued_bytes} "
+                    f"bytes, got {query.payload_bytes}"))
+                return
             _answer(query, self._handler(op, query.payload))
             with self._lock:
                 self.counters["served"] += 1

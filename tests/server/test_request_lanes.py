@@ -139,7 +139,7 @@ def test_a_lane_without_threads_answers_on_the_receiving_thread() -> None:
         return b"\x80"
 
     router = RequestRouter(handler, max_request_bytes=100,
-                           specs=(LaneSpec("inline", ("latest",), 0, 0, 0),))
+                           specs=(LaneSpec("inline", ("latest",), 0, 0, 50),))
     router.start()
     query = FakeQuery(b"\x80")
     router.submitter("latest")(query)
@@ -155,3 +155,24 @@ def test_a_lane_without_threads_answers_on_the_receiving_thread() -> None:
 def test_only_latest_is_answered_inline_in_the_daemon() -> None:
     inline = [spec for spec in LANES if spec.threads == 0]
     assert [spec.ops for spec in inline] == [("latest",)]
+
+
+def test_a_large_payload_is_refused_unread_on_the_receiving_thread() -> None:
+    # An attack on the inline lane: a 1 MiB `latest` would be decoded on Zenoh's own
+    # thread. It is refused by its size alone; the handler never sees it.
+    seen: list[bytes] = []
+
+    def handler(op: str, payload: bytes) -> bytes:
+        seen.append(payload)
+        return b"\x80"
+
+    router = RequestRouter(handler, max_request_bytes=2 * 1024 * 1024, specs=LANES)
+    router.start()
+    big = FakeQuery(b"\x81" + b"x" * (1024 * 1024))
+    router.submitter("latest")(big)
+    assert big.answered.is_set() and _code(big) == "bad_request"
+    assert b"at most 4096 bytes" in big.replies[0] and seen == []
+    small = FakeQuery(b"\x80")
+    router.submitter("latest")(small)
+    assert _code(small) == "ok" and seen == [b"\x80"]
+    router.stop(time.monotonic() + 1.0)
