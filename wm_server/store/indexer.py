@@ -28,7 +28,6 @@ ROUND_VALUES = 200_000
 _DEFAULT = DefaultGraph()
 
 
-
 @dataclass(slots=True)
 class PreparedBatch:
     """A logged batch and what indexing it needs, computed once when it is logged."""
