@@ -28,14 +28,20 @@ def test_killed_inspection_server_restarts_with_its_store_and_the_mission_comple
         # mid-mission: targets detected, tasks assigned, iauv1 under way
         team.wait_mission_time(330.0, timeout_s=60)
         with team.client("iauv1") as client:
-            # targets are found where the search track passes them: whichever is first
-            task = team.wait_for(lambda: next(
-                (f"task/{k}" for k in range(1, 6)
-                 if client.latest(f"task/{k}", "assignee") is not None), None), 30,
-                "iauv1's server to hold a task assignment")
-            target = client.latest(task, "target")
-            assert target is not None
-            target_id = target.value.id
+            # targets are found where the search track passes them: whichever is first.
+            # A task's values travel in separate packets: wait for its assignee, its
+            # target and that target's position to have all arrived
+            def assigned_target() -> str | None:
+                for k in range(1, 6):
+                    target = client.latest(f"task/{k}", "target")
+                    if client.latest(f"task/{k}", "assignee") is not None \
+                            and target is not None \
+                            and client.latest(target.value.id, "targetPosition") is not None:
+                        return str(target.value.id)
+                return None
+
+            target_id = team.wait_for(assigned_target, 30,
+                                      "iauv1's server to hold a task assignment and its target")
             own = _facts(client, "vehicle/iauv1", "position")
             received = _facts(client, target_id, "targetPosition")
             before = client.stats()["values_stored"]
