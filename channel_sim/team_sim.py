@@ -157,14 +157,12 @@ class SimTeam:
         self.relay = relay
         self._sync_options = dict(sync_options or {})
         self._roster = sorted(self.vehicles)
-        self._interests: dict[str, list[Interest]] = {}
         for v in self.vehicles:
             self._build(v, MemoryStore())
         self.restarts: dict[str, int] = {v: 0 for v in self.vehicles}
         if interests_by_vehicle:
             for v, interests in interests_by_vehicle.items():
                 self.service(v).declare_interest(list(interests))
-                self._interests[v] = list(interests)
         self._slot_handles: dict[str, EventHandle] = {}
         for v in self.vehicles:
             self._schedule_slot(v, self.tdma.next_slot_start_s(v, start_s))
@@ -221,17 +219,17 @@ class SimTeam:
 
         A new SyncCore and WorldModelService are built over the same store (the service
         resumes its sequence numbers and tells the new core everything stored); the
-        interests given at construction (or ``interests``) are declared again. Packets in
+        interests the old service had last (or ``interests``) are declared again, as the
+        live server restores them from its data directory. Packets in
         flight to it still arrive, at the new service. Clients and subscriptions taken from
         the old service keep pointing at it: take new ones from :meth:`client` /
         :meth:`service` (the returned service).
         """
         store = self.store(vehicle)
-        if interests is not None:
-            self._interests[vehicle] = list(interests)
+        wanted = list(self.service(vehicle).interests if interests is None else interests)
         service = self._build(vehicle, store)
-        if self._interests.get(vehicle):
-            service.declare_interest(self._interests[vehicle])
+        if wanted:
+            service.declare_interest(wanted)
         self.restarts[vehicle] += 1
         return service
 

@@ -20,7 +20,8 @@ from types import FrameType
 from typing import Protocol
 
 from wm_client.clock import DEFAULT_MAX_FUTURE_S, Clock, MissionClock
-from wm_client.model import check_vehicle_id
+from wm_client.interest import Interest
+from wm_client.model import InvalidKnowledge, check_vehicle_id
 from wm_client.transport import Admission, Closeable, Session, TransportError
 from wm_server.api_auth import AuthFileError, load_api_users
 from wm_server.arg_types import (
@@ -32,6 +33,7 @@ from wm_server.arg_types import (
     vehicle_id,
 )
 from wm_server.change_publisher import ChangePublisher
+from wm_server.interest_file import InterestFileError, read_interests, write_interests
 from wm_server.json_log import add_log_level_argument, configure_logging
 from wm_server.link.driver import start_link
 from wm_server.mission_timing import MissionTimingError, resolve_timing
@@ -143,8 +145,9 @@ def check_limits(args: argparse.Namespace) -> None:
 def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = None) -> int:
     """Run the daemon until SIGINT/SIGTERM; returns the exit code.
 
-    ``extra_startup(service, session, clock)`` (e.g. the live link driver) runs once the
-    service answers; the object it returns is closed at shutdown, before the session.
+    ``extra_startup(service, session, clock)`` (e.g. the live link driver) runs before the
+    request lanes answer (queries wait on them meanwhile); the object it returns is
+    closed at shutdown, before the session.
     A signal always ends the process within SHUTDOWN_GRACE_S (a watchdog exits if the
     orderly shutdown is slower, e.g. while the indexer finishes a round).
     """
@@ -196,6 +199,7 @@ def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = No
         service = WorldModelService(vehicle, store, clock=clock,
                                     max_request_bytes=args.max_request_bytes,
                                     max_future_s=args.max_future_s)
+        _keep_interests(service, data_dir)
         try:
             admission = _admission(args, vehicle)
         except AuthFileError as exc:
@@ -218,6 +222,29 @@ def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = No
         else:
             store.close()
         LOG.info("store_closed")
+
+
+def _keep_interests(service: WorldModelService, data_dir: Path) -> None:
+    """Declare the interests this data directory's server last had, and store every new
+    declaration there: a restarted server asks its peers for the same values at once,
+    whether or not its clients notice the restart (``wm_server.interest_file``). A
+    ``--interest`` given on the command line is declared later and wins."""
+    try:
+        saved = read_interests(data_dir)
+        if saved:
+            service.declare_interest(saved)
+            LOG.info("interests_restored", extra={"interests": len(saved)})
+    except (InterestFileError, InvalidKnowledge) as exc:
+        LOG.warning("interests_unreadable", extra={
+            "error": str(exc), "note": "asking peers for nothing until a client declares"})
+
+    def save(interests: tuple[Interest, ...]) -> None:
+        try:
+            write_interests(data_dir, interests)
+        except OSError as exc:  # a broken disk: the interests still hold in this process
+            LOG.warning("interests_not_saved", extra={"error": str(exc)})
+
+    service.on_interests = save
 
 
 def _admission(args: argparse.Namespace, vehicle: str) -> Admission | None:
@@ -256,7 +283,6 @@ def _serve(
 ) -> int:
     router = RequestRouter(lambda op, payload: handle_request(service, op, payload),
                            max_request_bytes=args.max_request_bytes)
-    router.start()
     service.extra_stats["lanes"] = router.stats
     publisher = ChangePublisher(session, args.prefix, service.vehicle)
     service.extra_stats["changes"] = publisher.stats
@@ -269,8 +295,13 @@ def _serve(
         for op in OPS:
             served.append(session.serve(f"{base}/{op}", router.submitter(op),
                                         max_payload_bytes=args.max_request_bytes))
+        # Requests wait on their lanes until the link is wired: one answered before the
+        # sync core and liveness tracker are attached would see a vehicle without a link
+        # (interests dropped; no liveness view, so planners would need no votes). Only
+        # `latest`, a store read answered inline, does not wait.
         hook = extra_startup if extra_startup is not None else _default_link_startup(args)
         extra = hook(service, session, clock)
+        router.start()
         LOG.info("serving", extra={"key_prefix": base, "endpoint": args.listen,
                                    "values_stored": service.store.count(),
                                    "ready_in_s": round(time.perf_counter() - started, 3)})

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
+
+from wm_server.durable_file import write_durably
 
 MISSION_FILE = "mission.json"
 
@@ -55,21 +56,9 @@ def read_timing(data_dir: Path) -> MissionTiming | None:
 
 def write_timing(data_dir: Path, timing: MissionTiming) -> None:
     """Store ``timing`` in ``data_dir``: a temp file, fsync, rename, fsync of the directory."""
-    data_dir.mkdir(parents=True, exist_ok=True)
-    path = data_dir / MISSION_FILE
-    tmp = path.with_suffix(".tmp")
-    body = json.dumps({"mission_start_epoch_s": timing.start_epoch_s,
-                       "time_scale": timing.time_scale}) + "\n"
-    with open(tmp, "w", encoding="utf-8") as handle:
-        handle.write(body)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-    fd = os.open(data_dir, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    write_durably(data_dir / MISSION_FILE,
+                  json.dumps({"mission_start_epoch_s": timing.start_epoch_s,
+                              "time_scale": timing.time_scale}) + "\n")
 
 
 def resolve_timing(

@@ -129,7 +129,8 @@ class Lane:
         for _ in self._threads:
             self._queue.put(None)
         for thread in self._threads:
-            thread.join(max(0.0, deadline - time.monotonic()))
+            if thread.ident is not None:  # a start-up that failed never started them
+                thread.join(max(0.0, deadline - time.monotonic()))
 
     def _loop(self) -> None:
         while True:

@@ -91,6 +91,9 @@ class WorldModelService:
         self.extra_stats: dict[str, Callable[[], dict[str, Any]]] = {}
         """More ``stats`` sections (name -> provider), e.g. the daemon's request lanes."""
         self.liveness_tracker = liveness
+        self._interests: tuple[Interest, ...] = ()
+        self.on_interests: Callable[[tuple[Interest, ...]], None] | None = None
+        """Told of every declaration once it is accepted (the daemon persists them)."""
         self.counters: dict[str, int] = {
             "asserted": 0, "link_packets_in": 0, "link_values_new": 0,
             "link_values_rejected": 0, "link_errors": 0, "link_packets_out": 0,
@@ -103,12 +106,15 @@ class WorldModelService:
 
     # ----------------------------------------------------------------- sync wiring
     def attach_sync(self, sync: LinkSync) -> None:
-        """Connect a sync core (once) and tell it everything already stored."""
+        """Connect a sync core (once), tell it everything already stored and the interests
+        declared so far (a declaration is never lost for coming before the link)."""
         with self._lock:
             if self.sync is not None:
                 raise RuntimeError("a sync core is already attached")
             self.sync = sync
             sync.on_stored(list(self.store.iter_all()), self.clock.now_s())
+            if self._interests:
+                sync.set_local_interests(list(self._interests), self.clock.now_s())
 
     @property
     def next_seq(self) -> int:
@@ -313,7 +319,8 @@ class WorldModelService:
 
     # ----------------------------------------------------------------- interests, stats
     def declare_interest(self, interests: Sequence[Interest]) -> None:
-        """Replace what this vehicle asks its peers for (passed to the sync core).
+        """Replace what this vehicle asks its peers for (passed to the sync core, now or
+        once one is attached; kept in ``interests`` and told to ``on_interests``).
 
         InvalidKnowledge if there are more than MAX_INTERESTS or they would not fit in a
         link packet (MAX_INTEREST_BYTES)."""
@@ -323,8 +330,16 @@ class WorldModelService:
             raise InvalidKnowledge(f"the interests take {wire_bytes} bytes on the link; at "
                                    f"most {MAX_INTEREST_BYTES} fit in a packet")
         with self._lock:
+            self._interests = tuple(items)
             if self.sync is not None:
                 self.sync.set_local_interests(list(items), self.clock.now_s())
+            if self.on_interests is not None:  # under the lock: the file keeps the last
+                self.on_interests(self._interests)
+
+    @property
+    def interests(self) -> tuple[Interest, ...]:
+        """What this vehicle last declared it wants from its peers (empty: nothing yet)."""
+        return self._interests
 
     def liveness(self) -> list[PeerLiveness]:
         """This vehicle's view of each peer's liveness now (empty without a link)."""

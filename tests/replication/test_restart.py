@@ -56,3 +56,20 @@ def test_restarted_reader_catches_up_on_what_it_missed() -> None:
                                team.now_s + 3000.0)
     ids = [pv.fact_id for pv in team.store("iauv2").iter_all()]
     assert len(ids) == len(set(ids))
+
+
+def test_restarted_server_asks_again_for_what_its_clients_declared() -> None:
+    # the clients declared (not the team's construction), and none declares again after
+    # the crash: peers send a server only what it asks for, so a restart that forgot the
+    # interests left the vehicle deaf (a live mission stalled on votes that never came)
+    team = SimTeam(TEAM, params=ChannelParams(packet_error_rate=0.3), seed=5)
+    for v in TEAM:
+        team.client(v).declare_interest(ALL)
+    sauv1 = team.client("sauv1")
+    sauv1.assert_values([NewValue("target/1", "type", "Target", 1.0)])
+    assert team.run_until_true(lambda: team.store("iauv1").count() > 0, 600.0)
+    team.restart("iauv1")
+    assert team.service("iauv1").interests == ALL
+    [pv] = sauv1.assert_values([NewValue("target/1", "classification", "debris", team.now_s)])
+    assert team.run_until_true(lambda: team.store("iauv1").contains("sauv1", pv.seq),
+                               team.now_s + 2000.0), "the restarted server was sent nothing"
