@@ -317,3 +317,33 @@ def test_every_bid_written_is_the_value_the_other_bidders_store():
     assert bids
     term = PROPERTIES_BY_NAME["bid"]
     assert all(quantise_value(term, pv.value) == pv.value for pv in bids)
+
+
+def _restart(team: _Team, vehicle: str) -> InspectionExecutor:
+    """``vehicle``'s daemon is killed and restarted: a fresh executor, the world model kept."""
+    fresh = InspectionExecutor(vehicle, "efficient", random.Random(1), default_leader="sauv1",
+                               guard_s=GUARD_S, inspection_s=INSPECTION_S)
+    team.executors[vehicle] = fresh
+    return fresh
+
+
+def test_a_vehicle_restarted_mid_inspection_or_holding_its_result_inspects_again():
+    # a restart loses the executor's marks, locks and held result; the world model keeps
+    # its old mark and votes. The fresh executor must agree with its own replicated past
+    # (vote for the fact it started on) and finish the task, not wait for ever
+    team = _Team()
+    _started(team)
+    team.send_all()
+    fresh = _restart(team, "iauv2")  # killed mid-inspection
+    assert isinstance(team.decide("iauv2", 10.0), Inspect)
+    done_s = 10.0 + INSPECTION_S
+    fresh.complete_inspection(done_s, team.clients["iauv2"], TARGET, "artefact")
+    fresh = _restart(team, "iauv2")  # killed again, holding the result
+    team.send_all()
+    assert isinstance(team.decide("iauv2", done_s + 1.0), Inspect)
+    assert fresh.vote_waits == 0 and team.classifications() == []
+    fresh.complete_inspection(done_s + 1.0 + INSPECTION_S, team.clients["iauv2"], TARGET,
+                              "artefact")
+    team.hear_all(done_s + 2.0 + INSPECTION_S)
+    team.decide("iauv2", done_s + 2.0 + INSPECTION_S)
+    assert [pv.value for pv in team.classifications()] == ["artefact"]
