@@ -13,7 +13,7 @@ from pathlib import Path
 
 from wm_client.interest import Interest
 from wm_client.wire import encode_interest
-from wm_server.durable_file import write_durably
+from wm_server.durable_file import read_if_present, write_durably
 from wm_server.requests import BadRequest, decode_interest
 
 INTERESTS_FILE = "interests.json"
@@ -27,12 +27,9 @@ def read_interests(data_dir: Path) -> tuple[Interest, ...] | None:
     """The interests stored in ``data_dir`` (None if none were ever declared there);
     InterestFileError if the file is unreadable or malformed."""
     path = data_dir / INTERESTS_FILE
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    text = read_if_present(path, InterestFileError)
+    if text is None:
         return None
-    except OSError as exc:
-        raise InterestFileError(f"cannot read {path}: {exc}") from None
     try:
         return tuple(decode_interest(json.loads(text)))
     except (ValueError, BadRequest) as exc:

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from wm_server.durable_file import write_durably
+from wm_server.durable_file import read_if_present, write_durably
 
 MISSION_FILE = "mission.json"
 
@@ -40,12 +40,9 @@ def read_timing(data_dir: Path) -> MissionTiming | None:
     """The timing stored in ``data_dir`` (None if there is none); MissionTimingError if the
     file is unreadable or malformed."""
     path = data_dir / MISSION_FILE
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    text = read_if_present(path, MissionTimingError)
+    if text is None:
         return None
-    except OSError as exc:
-        raise MissionTimingError(f"cannot read {path}: {exc}") from None
     try:
         raw = json.loads(text)
         return MissionTiming(float(raw["mission_start_epoch_s"]), float(raw["time_scale"]))

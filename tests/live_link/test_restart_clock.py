@@ -10,6 +10,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -49,6 +50,15 @@ def _client(endpoint: str, vehicle: str):  # -> ZenohClient, once the server ans
     return holder[0]
 
 
+def close_pair(clients: dict[str, Any], proxy: Proc, servers: dict[str, Proc]) -> None:
+    """Close the clients, then stop the proxy and the servers."""
+    for c in clients.values():
+        c.close()
+    proxy.stop()
+    for s in servers.values():
+        s.stop()
+
+
 def test_a_restart_without_mission_start_continues_mission_time(tmp_path: Path,
                                                                 free_port) -> None:
     key = tmp_path / "team.key"
@@ -85,8 +95,4 @@ def test_a_restart_without_mission_start_continues_mission_time(tmp_path: Path,
         dropped = iauv1.stats()["sync"]["dropped"]
         assert dropped.get("stale", 0) == 0, dropped
     finally:
-        for c in clients.values():
-            c.close()
-        proxy.stop()
-        for s in servers.values():
-            s.stop()
+        close_pair(clients, proxy, servers)

@@ -17,7 +17,7 @@ import pytest
 
 from tests.helpers.waiting import wait_for
 from tests.live_link.conftest import Proc
-from tests.live_link.test_restart_clock import _client
+from tests.live_link.test_restart_clock import _client, close_pair
 from wm_client.interest import Interest
 from wm_client.model import NewValue
 
@@ -68,8 +68,4 @@ def test_a_server_killed_and_restarted_still_asks_for_what_its_clients_declared(
                  and pv.value == "after", 30.0,
                  "a write made after the restart to reach the restarted server")
     finally:
-        for c in clients.values():
-            c.close()
-        proxy.stop()
-        for s in servers.values():
-            s.stop()
+        close_pair(clients, proxy, servers)
