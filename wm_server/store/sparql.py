@@ -46,7 +46,8 @@ _FLOATS = {XSD + "double", XSD + "float", XSD + "decimal"}
 
 def term_to_python(term: object) -> Any:
     """A query result term as a plain value: IRIs as strings, typed literals as numbers,
-    booleans or tuples (``ont:vector``), blank nodes as ``"_:id"``."""
+    booleans or tuples (``ont:vector``), blank nodes as ``"_:id"``; an integer msgpack
+    cannot carry (beyond 64 bits) as its decimal text."""
     if isinstance(term, NamedNode):
         return term.value
     if isinstance(term, BlankNode):
@@ -56,7 +57,9 @@ def term_to_python(term: object) -> Any:
         text = term.value
         try:
             if datatype in _INTEGERS:
-                return int(text)
+                number = int(text)
+                # beyond 64 bits msgpack cannot carry it (the reply would fail): its text
+                return number if -(2**63) <= number < 2**64 else text
             if datatype in _FLOATS:
                 return float(text)
             if datatype == XSD + "boolean":
