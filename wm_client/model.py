@@ -91,6 +91,9 @@ _ENTITY_ID = re.compile(r"[a-z][a-z0-9_-]{0,31}/[A-Za-z0-9_.-]{1,64}")
 _VEHICLE_ID = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,31}")
 MAX_STRING_CHARS = 4096
 MAX_VECTOR_LEN = 16
+INT_RANGE = range(-(2**63), 2**63)
+"""Ints a value may hold: what msgpack, the RDF store (xsd:integer is 64-bit there) and
+every client can carry. The link could carry more; a peer's larger int is refused."""
 
 
 def check_entity_id(entity: str) -> str:
@@ -133,6 +136,9 @@ def coerce_value(value: object, value_type: ValueType, *, vector_len: int | None
             return value
     elif value_type is ValueType.INT:
         if isinstance(value, int) and not isinstance(value, bool):
+            if value not in INT_RANGE:
+                raise InvalidKnowledge(f"int value must fit in a signed 64-bit integer, got "
+                                       f"{value}")
             return value
     elif value_type is ValueType.FLOAT:
         if isinstance(value, int | float) and not isinstance(value, bool):

@@ -42,6 +42,7 @@ from wm_server.store.base import WorldStore
 from wm_server.store.local_graph import local_nquads, names_local_graph, query_local
 from wm_server.sync.api import LinkSync
 from wm_server.sync.codec import MAX_INTEREST_BYTES, interests_wire_bytes
+from wm_server.sync.wire import MAX_TIME_S
 from wm_server.value_checks import FITS, coerce_for, fits, valid_link_value
 
 if TYPE_CHECKING:
@@ -162,6 +163,10 @@ class WorldModelService:
                         raise InvalidKnowledge(
                             f"timestamp_s {timestamp_s!r} lies more than {future_s} s after "
                             f"this vehicle's mission time {now_s:.3f} s")
+                    if not -MAX_TIME_S < timestamp_s < MAX_TIME_S:
+                        raise InvalidKnowledge(
+                            f"timestamp_s {timestamp_s!r} is beyond what the link carries "
+                            f"(|timestamp_s| < {MAX_TIME_S:g})")
                     if prop == "type":
                         assert isinstance(value, str)
                         check_class(value)

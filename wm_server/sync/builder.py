@@ -113,6 +113,7 @@ class PacketBuilder:
         self._roster = tuple(roster)
         self._source = source
         self.max_bytes = max_bytes
+        self._empty_args = (key, source, packet_seq, base_time_s, interest_hash)
         self._base_units = encode_time(base_time_s)
         self._head = b"".join((
             VERSION_BYTE, source_bytes(source, self._roster), uvarint_bytes(packet_seq),
@@ -228,6 +229,16 @@ class PacketBuilder:
             groups.pop()
             self._closed_bytes -= groups[-1].size() if groups else 0
         return False
+
+    def fits_alone(self, value: PropertyValue, entity_class: str | None) -> bool:
+        """True if ``value`` fits in a packet of this size that holds nothing else (no
+        acks, interests or other values): False means it never will. WireError as
+        :meth:`try_add`."""
+        key, source, packet_seq, base_time_s, interest_hash = self._empty_args
+        empty = PacketBuilder(key=key, source=source, packet_seq=packet_seq,
+                              base_time_s=base_time_s, interest_hash=interest_hash,
+                              max_bytes=self.max_bytes, roster=self._roster)
+        return empty.try_add(value, entity_class)
 
     def finish(self) -> bytes:
         """The sealed packet bytes (at most max_bytes when ``fits()``)."""

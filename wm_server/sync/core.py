@@ -216,6 +216,9 @@ class SyncCore:
         for fact in filled.unencodable:
             if self._holdings.give_up(fact):
                 self._counts["values_unencodable"] += 1
+        for fact in filled.too_large:  # never fits: left waiting, it would stay owed forever
+            if self._holdings.give_up(fact):
+                self._counts["values_too_large"] += 1
         if not (builder.values or owe_ack or heard_unconfirmed or heartbeat):
             return None
         self._meter.packet(room, filled.state_bytes)
@@ -223,7 +226,6 @@ class SyncCore:
         counts["values_sent"] += filled.sent
         counts["values_relayed"] += filled.relayed
         counts["values_resent"] += filled.resent
-        counts["values_too_large"] += filled.too_large
         counts["bundles_sent"] += filled.bundles
         packet = builder.finish()
         self._record_sent(builder, now_s)

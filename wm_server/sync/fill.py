@@ -68,7 +68,8 @@ class FillCounts:
     relayed: int = 0
     resent: int = 0
     unencodable: list[FactId] = field(default_factory=list)
-    too_large: int = 0
+    too_large: list[FactId] = field(default_factory=list)
+    """Values larger than a packet holding nothing else: they can never be sent."""
     bundles: int = 0
     state_bytes: int = 0
     reliable_bytes: int = 0
@@ -207,8 +208,8 @@ class _Fill:
                 builder.rollback(mark)
                 if builder.values:
                     self.failures += 1
-                else:
-                    self.counts.too_large += 1
+                elif not builder.fits_alone(value, self.wire_class(value.entity)):
+                    self.counts.too_large.append(value.fact_id)
                 return False
         self.failures = 0
         used = builder.size_bytes - before

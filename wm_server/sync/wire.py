@@ -46,6 +46,10 @@ _CLASS_INDEX = {c.name: i for i, c in enumerate(CLASSES)}
 PROPERTY_INDEX = {p.name: i for i, p in enumerate(PROPERTIES)}
 
 TIME_RESOLUTION_S = 0.01  # timestamps travel in units of 10 ms
+MAX_TIME_S = 1e16
+"""Timestamps the link carries lie strictly within +-MAX_TIME_S (encode_time's limit is
+2^62 units, 4.6e16 s; the margin keeps float rounding away from it). The API refuses
+others: a value the link cannot carry would be stored here and never reach a peer."""
 POSITION_RESOLUTION_M = 0.01  # vectors in metres travel in units of 1 cm
 NUMBER_RESOLUTION = 0.001  # other floats and vector components travel in units of 1e-3
 _TIME_SCALE = 100
