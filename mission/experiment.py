@@ -10,6 +10,7 @@ import csv
 import itertools
 import math
 import os
+import signal
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -221,14 +222,27 @@ def run_missions(scenario: Scenario, missions: Sequence[Any],
             if progress:
                 progress(done, total)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts)
+        try:
             futures = {pool.submit(runner, scenario, p): i for i, p in enumerate(missions)}
             for future in as_completed(futures):
                 rows[futures[future]] = future.result()
                 done += 1
                 if progress:
                     progress(done, total)
+        except BaseException:
+            # Ctrl-C (or a failed mission): drop the queued missions rather than run them
+            # all on the way out, as leaving a plain `with` block would.
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     return [r for r in rows if r is not None]
+
+
+def _ignore_interrupts() -> None:
+    """Worker start-up: Ctrl-C reaches the whole process group, but only the parent acts
+    on it (it cancels what is queued; the workers finish the mission in hand and exit)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -19,12 +20,14 @@ from mission.experiment import (
     plan_missions,
     read_csv,
     run_experiment,
+    run_missions,
     stat,
     write_csv,
 )
 from mission.report import render_report
 from mission.report_figures import write_figures
 from mission.scenario import Scenario, load_scenario
+from tests.helpers.waiting import wait_for
 
 
 def fake_runner(scenario: Scenario, p: PlannedMission) -> dict[str, Any]:
@@ -106,6 +109,35 @@ def test_runner_writes_csv_figures_and_report(tmp_path: Path, workers: int):
     assert "| seeds 5000 | seeds 7000 | all sets |" in report
     assert "Experiment 1: 3 targets at each packet error rate" in report
     assert "The TSP exercise (2 sets per seed set)" in report and "| 12 (25%)" not in report
+
+
+def gated_runner(scenario: Scenario, job: tuple[str, int]) -> dict[str, Any]:
+    """Mission ``index`` of a run in folder ``where``: leaves a marker (saying whether
+    Ctrl-C is ignored in this worker); every mission but the first waits for ``go``."""
+    where, index = Path(job[0]), job[1]
+    ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    (where / f"ran-{index}").write_text("ignored" if ignored else "handled")
+    if index > 0:
+        wait_for(lambda: (where / "go").exists(), 30.0, "the test to release the missions")
+    return {"index": index}
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_a_parallel_run_stops_it_instead_of_running_every_queued_mission(
+        tmp_path: Path):
+    # The user presses Ctrl-C after the first mission of forty: the terminal sends SIGINT
+    # to the whole process group, the parent sees KeyboardInterrupt.
+    def interrupt(done: int, total: int) -> None:
+        (tmp_path / "go").touch()
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_missions(load_scenario(), [(str(tmp_path), i) for i in range(40)], gated_runner,
+                     workers=2, progress=interrupt)
+    ran = sorted(tmp_path.glob("ran-*"))
+    assert len(ran) <= 10, f"{len(ran)} of 40 missions ran after Ctrl-C"
+    assert {path.read_text() for path in ran} == {"ignored"}, \
+        "workers must leave Ctrl-C to the parent, not die mid-mission"
 
 
 def test_verdicts_follow_the_rows():
