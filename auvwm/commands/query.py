@@ -9,8 +9,9 @@ import json
 import sys
 from typing import Any
 
-from auvwm.live.options import add_credentials_argument
+from auvwm.live.options import add_credentials_argument, credentials_of
 from wm_client.api import EntityState, LinkBusy, RequestRejected, WorldModelError
+from wm_client.credentials import CredentialsError
 from wm_client.model import EntityRef, PropertyValue
 from wm_server.arg_types import endpoint, positive_float, vehicle_id
 
@@ -95,12 +96,18 @@ def _call(client: Any, args: argparse.Namespace) -> object:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run one operation; exit 0 on success, 1 if refused, 2 if the server is unreachable."""
+    """Run one operation; exit 0 on success, 1 if refused, 2 if the server is unreachable
+    or the credentials file cannot be used."""
     from wm_client.client import ZenohClient
 
+    try:  # our own file, not the server's answer: a bad option (2), before any session
+        credentials = credentials_of(args)
+    except CredentialsError as exc:
+        print(f"auvwm query: error: {exc}", file=sys.stderr)
+        return 2
     try:
         with ZenohClient(args.connect, args.vehicle, prefix=args.prefix,
-                         timeout_s=args.timeout_s, credentials=args.credentials) as client:
+                         timeout_s=args.timeout_s, credentials=credentials) as client:
             result = _call(client, args)
     except RequestRejected as exc:
         print(json.dumps({"error": {"code": exc.code, "message": exc.reason}}), file=sys.stderr)

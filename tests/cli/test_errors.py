@@ -113,6 +113,18 @@ def test_mistakes_exit_non_zero_with_one_line(argv, message, tmp_path: Path, blo
     _fails_in_one_line(argv, capsys, message)
 
 
+def test_query_with_a_missing_credentials_file_is_a_bad_option_not_a_refusal(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A typo in the file name is the user's own mistake: exit 2 with one line, not the
+    # server's `bad_request` JSON and exit 1 (which means the server refused a request).
+    code = _code(["query", "--connect", "tcp/127.0.0.1:9", "--vehicle", "iauv1",
+                  "--credentials", str(tmp_path / "observr.credentials"), "stats"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("auvwm query: error: cannot read credentials file"), err
+    assert "bad_request" not in err
+
+
 def _run_closed_stdout(args: list[str]) -> subprocess.CompletedProcess[str]:
     """Run ``auvwm ARGS`` with its stdout already closed by the reader (like `| head`)."""
     proc = subprocess.Popen([sys.executable, "-m", "auvwm.cli", *args], cwd=REPO,
