@@ -29,15 +29,19 @@ def _command_modules() -> list[ModuleType]:
 
 class HelpFormatter(argparse.HelpFormatter):
     """Shows an option's default once: appended as ``(default: X)`` unless the help text
-    already says it, and never for required options, flags or a default of None."""
+    already says it, and never for required options, flags or an empty default (None,
+    "", []); a tuple default is shown as the comma list the option takes."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
         default = action.default
         if ("default" in text or action.required or not action.option_strings
                 or default is None or default is argparse.SUPPRESS
-                or isinstance(default, bool) or default == []):
+                or isinstance(default, bool) or default in ([], "", ())):
             return text
+        if isinstance(default, tuple):
+            shown = ",".join(str(item) for item in default).replace("%", "%%")
+            return f"{text} (default: {shown})"
         return f"{text} (default: %(default)s)"
 
 

@@ -52,10 +52,12 @@ def test_every_option_has_help_and_shows_its_default_once(command, action, shown
     assert action.help, f"{command} {action.option_strings or action.dest} has no help text"
     assert len(re.findall(r"\bdefault\b", shown)) <= 1, shown
     assert "(default: None)" not in shown and "(default: [])" not in shown, shown
+    assert "(default: )" not in shown and "(default: (" not in shown, shown
     assert "==SUPPRESS==" not in shown, shown
     if action.required:
         assert "(default" not in shown, shown
-    if action.option_strings and action.default not in (None, argparse.SUPPRESS, False, []) \
+    if action.option_strings and action.default not in (None, argparse.SUPPRESS, False, [],
+                                                        "", ()) \
             and not isinstance(action.default, bool):
         assert "default" in shown, f"{command} {action.option_strings}: default not shown"
 
