@@ -359,11 +359,17 @@ def parse_compose(doc: object, base_dir: Path, env: Mapping[str, str],
         secrets[str(sname)] = (base_dir / str(sspec["file"])).resolve()
     active = active_profiles(env, profiles)
     inactive: set[str] = set()
+    declared: set[str] = set()
     for name, svc in raw_services.items():
         if not isinstance(svc, dict):
             raise ComposeError(f"services.{name}: expected a mapping")
+        declared.update(service_profiles(svc, f"services.{name}"))
         if not is_active(service_profiles(svc, f"services.{name}"), active):
             inactive.add(str(name))
+    for given in profiles:  # a typo in a flag would otherwise start the team without it
+        if given != "*" and given not in declared:
+            raise ComposeError(f"--profile {given}: no service of the compose file is in that "
+                               f"profile (profiles: {', '.join(sorted(declared)) or 'none'})")
     names = set(raw_services) - inactive
     if not names:
         raise ComposeError("services: every service is in an inactive profile")

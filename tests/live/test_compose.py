@@ -190,6 +190,18 @@ def test_profiles_select_services(tmp_path: Path):
     assert set(parse_compose(doc, tmp_path, {}, ("*",)).services) == {"a", "b", "c"}
 
 
+def test_a_profile_flag_no_service_declares_is_refused(tmp_path: Path):
+    # `team up --profile dashbaord`: a typo must not start the team without what was asked
+    doc = _doc(a={"command": "x"}, b={"command": "x", "profiles": ["dashboard"]})
+    with pytest.raises(ComposeError, match=r"--profile dashbaord: no service .* \(profiles: "
+                                           r"dashboard\)"):
+        parse_compose(doc, tmp_path, {}, ("dashbaord",))
+    with pytest.raises(ComposeError, match=r"\(profiles: none\)"):
+        parse_compose(_doc(a={"command": "x"}), tmp_path, {}, ("debug",))
+    # COMPOSE_PROFILES may be set for other projects in the same shell: tolerated
+    assert set(parse_compose(doc, tmp_path, {"COMPOSE_PROFILES": "other"}).services) == {"a"}
+
+
 def test_dependency_on_an_inactive_service(tmp_path: Path):
     doc = _doc(a={"command": "x", "depends_on": ["b"]}, b={"command": "x", "profiles": ["p"]})
     with pytest.raises(ComposeError, match="'b', which is in a profile that is not active"):
