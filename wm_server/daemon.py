@@ -181,8 +181,11 @@ def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = No
     try:
         store = open_store(data_dir, durability=args.durability)
     except Exception as exc:  # a locked, unreadable or corrupt store: say so and stop
-        LOG.error("store_unavailable", extra={"data_dir": args.data_dir,
-                                              "error": f"{type(exc).__name__}: {exc}"})
+        fields = {"data_dir": args.data_dir, "error": f"{type(exc).__name__}: {exc}"}
+        if "lock" in str(exc).lower():  # the user's mistake we see most: two servers, one dir
+            fields["hint"] = ("another process has this data dir open: is a server for it "
+                              "still running? Give each server its own --data-dir")
+        LOG.error("store_unavailable", extra=fields)
         return 1
     try:
         try:

@@ -211,6 +211,7 @@ def test_second_server_on_same_port_or_store_fails_clearly(
     assert '"event": "listen_failed"' in same_port.log()
     assert same_store.proc.wait(60) == 1
     assert '"event": "store_unavailable"' in same_store.log()
+    assert "is a server for it still running?" in same_store.log()
     same_port.kill()
     same_store.kill()
     with ZenohClient(server.endpoint, "sauv1") as c:
