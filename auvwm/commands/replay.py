@@ -14,7 +14,8 @@ from typing import Any
 from wm_server.arg_types import vehicle_id
 
 COMMAND = "replay"
-HELP = "Rebuild a vehicle's world model at a mission time from an `auvwm mission --log` log."
+HELP = ("Rebuild a vehicle's world model at a mission time from a mission log (`auvwm mission "
+        "--log` or `auvwm team up --log`).")
 
 
 def _time(text: str) -> float:
