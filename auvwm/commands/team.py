@@ -277,7 +277,7 @@ def _result_path(plan: LocalPlan, service: str | None, container_path: str | Non
 
 def _up(args: argparse.Namespace) -> int:
     from auvwm.live.run_lock import RunDirLock, TeamAlreadyRunning
-    from auvwm.live.team_admin import leftover_pids
+    from auvwm.live.team_admin import leftovers_refusal
 
     if args.launch_file:  # the background launcher of `team up --detach`
         args = argparse.Namespace(**json.loads(Path(args.launch_file).read_text("utf-8")))
@@ -298,11 +298,9 @@ def _up(args: argparse.Namespace) -> int:
         print(f"auvwm team up: {exc}", file=sys.stderr)
         return 2
     try:
-        leftovers = leftover_pids(run_dir)
-        if leftovers:
-            print(f"auvwm team up: processes of an earlier team in {run_dir} still run "
-                  f"(pids {', '.join(map(str, leftovers))}); stop them with "
-                  "`auvwm team down`", file=sys.stderr)
+        refusal = leftovers_refusal(run_dir)
+        if refusal:
+            print(f"auvwm team up: {refusal}", file=sys.stderr)
             return 2
         return _up_locked(args, compose, project, run_dir)
     finally:

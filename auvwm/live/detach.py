@@ -17,6 +17,7 @@ from typing import Any
 from auvwm.live.compose import ComposeError
 from auvwm.live.run_lock import holder_text, read_holder, team_running
 from auvwm.live.state import read_state
+from auvwm.live.team_admin import leftovers_refusal
 
 LAUNCH_FILE = "launch.json"
 LAUNCHER_LOG = "launcher.log"
@@ -52,6 +53,10 @@ def detach(args: argparse.Namespace, compose: Path, run_dir: Path,
     """Run ``team up`` in the background; 0 once every service started."""
     if team_running(run_dir):
         print(f"auvwm team up: {holder_text(read_holder(run_dir), run_dir)}", file=sys.stderr)
+        return 2
+    refusal = leftovers_refusal(run_dir)  # before the state file that records them goes
+    if refusal:
+        print(f"auvwm team up: {refusal}", file=sys.stderr)
         return 2
     try:
         check()

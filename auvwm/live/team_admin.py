@@ -49,6 +49,16 @@ def leftover_pids(run_dir: Path) -> list[int]:
     return _our_pids(_state(run_dir))
 
 
+def leftovers_refusal(run_dir: Path) -> str | None:
+    """Why ``team up`` must not start in ``run_dir`` (processes of an earlier team whose
+    launcher died still run there), or None."""
+    leftovers = leftover_pids(run_dir)
+    if not leftovers:
+        return None
+    return (f"processes of an earlier team in {run_dir} still run "
+            f"(pids {', '.join(map(str, leftovers))}); stop them with `auvwm team down`")
+
+
 # ----------------------------------------------------------------------------- down
 
 

@@ -170,6 +170,11 @@ def test_status_and_down_after_the_launcher_is_killed(tmp_path, compose):
         assert _service(status, "worker")["state"] == "orphaned"
         again = _team("up", str(compose), *where)
         assert again.returncode == 2 and "still run" in again.stderr
+        # --detach too: it used to delete the state file that records the orphans first,
+        # so a second team started over the first one's processes and volumes
+        again = _team("up", str(compose), "-d", *where)
+        assert again.returncode == 2 and "still run" in again.stderr, again.stderr
+        assert _service(_status(*where), "worker")["state"] == "orphaned"
         down = _team("down", *where)
         assert down.returncode == 0 and "left by a launcher that died" in down.stdout
         wait_for(lambda: not pid_alive(worker_pid), 15, "the orphan to stop")
