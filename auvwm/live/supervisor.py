@@ -27,6 +27,15 @@ from wm_server.json_log import log_line
 TEAM_LOG_NAME = "team"
 
 
+def _stdout_to_devnull() -> None:
+    """Point stdout and stderr at /dev/null (the service logs still go to their files)."""
+    with contextlib.suppress(OSError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        os.close(devnull)
+
+
 @dataclass(slots=True)
 class _Proc:
     """Mutable bookkeeping of one service (only the supervisor thread touches it)."""
@@ -125,12 +134,13 @@ class Supervisor:
         self._events.put(("stop", reason))
 
     def install_signal_handlers(self) -> None:
-        """Stop cleanly on SIGINT and SIGTERM; a second one while stopping kills at once.
-
-        Call from the main thread.
+        """Stop cleanly on SIGINT, SIGTERM and SIGHUP (the terminal closed; unless nohup
+        ignores it); a second one while stopping kills at once. Call from the main thread.
         """
 
         def handler(signum: int, _frame: object) -> None:
+            if signum == signal.SIGHUP:  # the terminal is gone: writing to it would fail
+                _stdout_to_devnull()
             if self._stopping:
                 self._kill_all()
                 return
@@ -138,6 +148,8 @@ class Supervisor:
 
         signal.signal(signal.SIGINT, handler)
         signal.signal(signal.SIGTERM, handler)
+        if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
+            signal.signal(signal.SIGHUP, handler)
 
     def run(self) -> int:
         """Run until the team is done or stopped; always stops every child before returning."""

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -171,6 +172,18 @@ def _launch(tmp_path: Path, compose):
     return proc, tmp_path / "launcher.log"
 
 
+def _pids_once_both_ready(tmp_path: Path, log: Path) -> list[int]:
+    assert wait_for(lambda: log.read_text().count("| ready") == 2, 30.0, "two ready lines")
+    state = json.loads((tmp_path / "run" / "team.json").read_text())
+    return [int(s["pid"]) for s in state["services"].values()]
+
+
+def _assert_gone(pids: list[int]) -> None:
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
 def test_team_up_stops_on_sigterm_and_a_second_signal_kills_at_once(tmp_path: Path):
     import signal
 
@@ -181,9 +194,7 @@ def test_team_up_stops_on_sigterm_and_a_second_signal_kills_at_once(tmp_path: Pa
         "b": {"command": stubborn, "stop_grace_period": "60s"},
     }})
     try:
-        assert wait_for(lambda: log.read_text().count("| ready") == 2, 30.0, "two ready lines")
-        state = json.loads((tmp_path / "run" / "team.json").read_text())
-        pids = [s["pid"] for s in state["services"].values()]
+        pids = _pids_once_both_ready(tmp_path, log)
         started = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         assert wait_for(lambda: '"service_stopping", "service": "a"' in log.read_text(), 10.0,
@@ -191,12 +202,33 @@ def test_team_up_stops_on_sigterm_and_a_second_signal_kills_at_once(tmp_path: Pa
         proc.send_signal(signal.SIGTERM)  # impatient: do not wait 60 s
         assert proc.wait(timeout=20) == 130
         assert time.monotonic() - started < 15
-        for pid in pids:
-            with pytest.raises(ProcessLookupError):
-                os.kill(pid, 0)
+        _assert_gone(pids)
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_closing_the_terminal_of_team_up_stops_the_team_instead_of_orphaning_it(
+        tmp_path: Path):
+    # The user closes the terminal a foreground `team up` runs in: the launcher gets
+    # SIGHUP. It used to die at once and leave every service running.
+    import signal
+
+    sleeper = _py("print('ready', flush=True); import time; time.sleep(120)")
+    proc, log = _launch(tmp_path, {"services": {"a": {"command": sleeper},
+                                                "b": {"command": sleeper}}})
+    pids: list[int] = []
+    try:
+        pids = _pids_once_both_ready(tmp_path, log)
+        proc.send_signal(signal.SIGHUP)
+        assert proc.wait(timeout=30) == 130
+        _assert_gone(pids)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in pids:  # a failing run must not leave the sleepers behind
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_team_up_returns_the_exit_code_of_the_chosen_service(tmp_path: Path):
