@@ -222,7 +222,7 @@ def run_missions(scenario: Scenario, missions: Sequence[Any],
             if progress:
                 progress(done, total)
     else:
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts)
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start)
         try:
             futures = {pool.submit(runner, scenario, p): i for i, p in enumerate(missions)}
             for future in as_completed(futures):
@@ -239,10 +239,14 @@ def run_missions(scenario: Scenario, missions: Sequence[Any],
     return [r for r in rows if r is not None]
 
 
-def _ignore_interrupts() -> None:
+def _worker_start() -> None:
     """Worker start-up: Ctrl-C reaches the whole process group, but only the parent acts
-    on it (it cancels what is queued; the workers finish the mission in hand and exit)."""
+    on it (it cancels what is queued; the workers finish the mission in hand and exit);
+    a parent killed outright (SIGTERM, SIGKILL) takes its workers with it."""
+    from wm_server.sparql_child import die_with_parent
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
 
 
 def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]],

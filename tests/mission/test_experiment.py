@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import math
 import signal
 from pathlib import Path
@@ -113,10 +114,14 @@ def test_runner_writes_csv_figures_and_report(tmp_path: Path, workers: int):
 
 def gated_runner(scenario: Scenario, job: tuple[str, int]) -> dict[str, Any]:
     """Mission ``index`` of a run in folder ``where``: leaves a marker (saying whether
-    Ctrl-C is ignored in this worker); every mission but the first waits for ``go``."""
+    Ctrl-C is ignored in this worker and which signal its parent's death sends it); every
+    mission but the first waits for ``go``."""
     where, index = Path(job[0]), job[1]
     ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
-    (where / f"ran-{index}").write_text("ignored" if ignored else "handled")
+    death_signal = ctypes.c_int(0)
+    ctypes.CDLL(None).prctl(2, ctypes.byref(death_signal))  # PR_GET_PDEATHSIG
+    (where / f"ran-{index}").write_text(("ignored" if ignored else "handled")
+                                        + f" {death_signal.value}")
     if index > 0:
         wait_for(lambda: (where / "go").exists(), 30.0, "the test to release the missions")
     return {"index": index}
@@ -136,8 +141,8 @@ def test_ctrl_c_during_a_parallel_run_stops_it_instead_of_running_every_queued_m
                      workers=2, progress=interrupt)
     ran = sorted(tmp_path.glob("ran-*"))
     assert len(ran) <= 10, f"{len(ran)} of 40 missions ran after Ctrl-C"
-    assert {path.read_text() for path in ran} == {"ignored"}, \
-        "workers must leave Ctrl-C to the parent, not die mid-mission"
+    assert {path.read_text() for path in ran} == {f"ignored {int(signal.SIGKILL)}"}, \
+        "workers must leave Ctrl-C to the parent, not die mid-mission, and die with it"
 
 
 def test_verdicts_follow_the_rows():
