@@ -26,8 +26,12 @@ import argparse
 import functools
 import random
 import statistics
+import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # finds tests/ as a script too
 
 from planner.allocator import Allocator
 from planner.clustering import efficient_allocation
