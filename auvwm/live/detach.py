@@ -73,6 +73,17 @@ def detach(args: argparse.Namespace, compose: Path, run_dir: Path,
             [sys.executable, "-m", "auvwm.cli", "team", "up", "--launch-file", str(launch)],
             stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
             start_new_session=True)
+    try:
+        return _wait_until_started(args, proc, run_dir, log_path)
+    except KeyboardInterrupt:  # the launcher is in its own session: it carries on
+        print(f"\nauvwm team up: interrupted while waiting; the team keeps starting in the "
+              f"background (launcher pid {proc.pid}); stop it with "
+              f"`auvwm team down --run-dir {run_dir}`", file=sys.stderr)
+        return 130
+
+
+def _wait_until_started(args: argparse.Namespace, proc: subprocess.Popen[bytes],
+                        run_dir: Path, log_path: Path) -> int:
     deadline = time.monotonic() + args.wait_timeout_s
     state: dict[str, Any] | None = None
     while True:
