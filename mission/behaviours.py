@@ -279,7 +279,8 @@ def build_vehicle(scenario: Scenario, spec: VehicleSpec, targets: Sequence[Targe
                                       arrival_tolerance_m=scenario.arrival_tolerance_m,
                                       default_leader=scenario.leader,
                                       guard_s=scenario.executor_check_period_s,
-                                      inspection_s=scenario.inspection_duration_s)
+                                      inspection_s=scenario.inspection_duration_s,
+                                      takeover_wait_s=scenario.takeover_wait_s)
         truth = {t.entity: t.true_class for t in targets}
         return InspectionVehicle(spec, scenario, truth, executor, start_s=start_s,
                                  declare_interests=declare_interests)
@@ -305,6 +306,7 @@ def build_allocator(scenario: Scenario, seed: int, *, vehicle: str | None = None
                           replan_period_s=period_s, service_m=scenario.inspection_service_m,
                           guard_s=scenario.executor_check_period_s,
                           liveness_check_s=scenario.executor_check_period_s,
-                          inspection_s=scenario.inspection_duration_s)
+                          inspection_s=scenario.inspection_duration_s,
+                          takeover_wait_s=scenario.takeover_wait_s)
     return LeadershipAllocator(me, allocator, default_leader=scenario.leader,
                                check_period_s=scenario.executor_check_period_s)

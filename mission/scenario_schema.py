@@ -93,9 +93,11 @@ class MissionTable(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class LivenessTable(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """``[liveness]``: how often a silent vehicle still sends (peers' failure detection)."""
+    """``[liveness]``: how often a silent vehicle still sends (peers' failure detection),
+    and how long a vehicle given up on keeps the work it started."""
 
     heartbeat_s: NonNegative
+    takeover_wait_s: NonNegative
 
 
 class SyncTable(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -139,6 +141,7 @@ FIELDS: dict[str, tuple[str, str]] = {
     "position_report_period_s": ("planning", "position_report_period_s"),
     "time_limit_s": ("mission", "time_limit_s"),
     "heartbeat_s": ("liveness", "heartbeat_s"),
+    "takeover_wait_s": ("liveness", "takeover_wait_s"),
     "link_mode": ("sync", "mode"),
     "calibration_seeds": ("calibration", "seeds"),
 }

@@ -7,13 +7,14 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from auvwm.cli import main
 from mission.behaviours import InspectionVehicle
 from mission.faults import FaultError, fault_plan, parse_failure, parse_partition
-from mission.scenario import load_scenario
+from mission.scenario import Scenario, load_scenario
 from mission.sim_driver import MissionConfig, MissionRun, run_mission
 from planner.leadership import current_leader, read_claims
 
@@ -60,6 +61,30 @@ def test_a_partitioned_vehicle_claims_nothing_and_rejoins():
     assert s["completed"] and s["leader_changes"] == []  # cut off: no majority, no claim
     assert s["duplicate_inspections"] == 0
     assert s["classified_counts"]["iauv2"] == 6  # it caught up after the heal
+
+
+@pytest.mark.parametrize(("method", "per", "seed", "partition"), [
+    ("efficient", 0.0, 36000, "iauv2@632.9-1532.9"),
+    ("auction", 0.8, 37000, "iauv2@710.6-1610.6"),
+])
+def test_a_result_left_in_the_outbox_of_a_cut_off_vehicle_is_not_repeated(
+        method: str, per: float, seed: int, partition: str):
+    # In these missions (the fault experiment's 15-minute partition) iauv2 had classified
+    # a target and the result had not left it when the cut began; the others gave it up.
+    # Without the takeover wait they inspect that target again: a duplicate.
+    paper = load_scenario()
+
+    def summary(scenario: Scenario) -> dict[str, Any]:
+        config = MissionConfig(scenario, seed=seed, method=method, targets=10,
+                               packet_error_rate=per, faults=fault_plan((), (partition,)))
+        return run_mission(config).summary
+
+    eager = summary(paper.with_overrides(takeover_wait_s=0.0))
+    assert eager["completed"] and eager["duplicate_inspections"] == 1
+    s = summary(paper)
+    assert paper.takeover_wait_s > 15 * 60
+    assert s["completed"] and s["duplicate_inspections"] == 0
+    assert s["classified_counts"] == {"sauv1": 10, "iauv1": 10, "iauv2": 10}
 
 
 def test_no_fault_no_suspicion_no_change():

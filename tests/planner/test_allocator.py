@@ -8,6 +8,7 @@ import random
 import pytest
 
 from planner.allocator import Allocator
+from planner.executor import InspectionExecutor
 from tests.helpers.flaky_world_model import new_world_model
 from tests.planner.conftest import add_target, add_vehicle, classify, move_vehicle
 from wm_client.api import WorldModel
@@ -155,3 +156,9 @@ def test_constructor_checks_arguments() -> None:
         Allocator("sauv1", "greedy", random.Random(0), replan_period_s=0.0)
     with pytest.raises(ValueError):
         Allocator("not a vehicle!", "greedy", random.Random(0), replan_period_s=1.0)
+    for wait in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="takeover_wait_s"):
+            Allocator("sauv1", "greedy", random.Random(0), replan_period_s=1.0,
+                      takeover_wait_s=wait)
+        with pytest.raises(ValueError, match="takeover_wait_s"):
+            InspectionExecutor("iauv1", "greedy", random.Random(0), takeover_wait_s=wait)

@@ -10,6 +10,7 @@ from planner.leadership import (
     current_leader,
     given_up_peers,
     newest_plan_value,
+    released_peers,
     should_take_over,
     successors,
     writer_terms,
@@ -53,6 +54,19 @@ def test_given_up_needs_the_guard_beyond_the_threshold():
     view = PeerLiveness("iauv2", 100.0, 90.0, 10, 1, 0.1, 60.0, True)
     assert given_up_peers([view], 20.0) == {"iauv2"}
     assert given_up_peers([view], 40.0) == frozenset()
+
+
+def test_released_one_inspection_and_the_takeover_wait_after_being_given_up():
+    # suspected after 60 s, given up 20 s later; released 30 s (an inspection) after that,
+    # and with a takeover wait only once that much more silence has passed
+    def view(silence_s: float) -> PeerLiveness:
+        return PeerLiveness("iauv2", 0.0, silence_s, 10, 1, 0.1, 60.0, True)
+    assert released_peers([view(109.0)], 20.0, 30.0) == frozenset()
+    assert released_peers([view(110.0)], 20.0, 30.0) == {"iauv2"}
+    assert released_peers([view(110.0)], 20.0, 30.0, takeover_wait_s=1200.0) == frozenset()
+    assert released_peers([view(1310.0)], 20.0, 30.0, takeover_wait_s=1200.0) == {"iauv2"}
+    heard_again = PeerLiveness("iauv2", 2000.0, 5000.0, 10, 1, 0.1, 60.0, False)
+    assert released_peers([heard_again], 20.0, 30.0, 1200.0) == frozenset()
 
 
 def test_winner_is_the_highest_positive_live_bid():
