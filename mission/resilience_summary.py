@@ -57,6 +57,10 @@ def resilience_summary(mission: Any) -> dict[str, Any]:
         "vote_waits": {v: behaviour.executor.vote_waits
                        for v, behaviour in mission.vehicles.items()
                        if getattr(behaviour, "executor", None) is not None},
+        # ... and catching up after it regained contact (planner.executor, decide)
+        "catch_up_waits": {v: behaviour.executor.catch_up_waits
+                           for v, behaviour in mission.vehicles.items()
+                           if getattr(behaviour, "executor", None) is not None},
         "targets_counted": len(counted),
         "suspicions": suspicions,
         "suspected_after_failure_s": [_r(x) for x in detection],

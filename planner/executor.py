@@ -105,6 +105,7 @@ class InspectionExecutor:
         self._in_contact = True
         self._suspected: frozenset[str] = frozenset()
         self._views: dict[str, PeerLiveness] = {}
+        self._catch_up_until_s = -math.inf
         self._contact_since: dict[str, float] = {}
         self._leader: str | None = None
         self.replans = 0
@@ -116,6 +117,8 @@ class InspectionExecutor:
         self.results_dropped = 0
         self.holds = 0
         self.vote_waits = 0
+        self.catch_up_waits = 0
+        """Decisions at a target spent catching up after contact came back (``decide``)."""
         """Decisions at a target spent waiting for the team's votes (``planner.consensus``)."""
 
     @property
@@ -143,6 +146,13 @@ class InspectionExecutor:
         every inspection peer it has not given up on votes for the fact that gives the
         task to it; until then it waits at the target (``Idle``, counted in
         ``vote_waits``). On ``Inspect`` it marks the task in progress.
+
+        A vehicle that lost contact (with its leader; leaderless: with a majority) and
+        regains it starts no task for the suspicion time of the peers it hears again
+        (it waits at its target, counted in ``catch_up_waits``): what they did meanwhile
+        (a start, a result, a newer plan) is still on its way in the link's repair, and
+        the votes it holds from before the cut would let it start a task that another
+        vehicle took over and finished while it was away.
         """
         here = check_position(position)
         try:
@@ -173,7 +183,11 @@ class InspectionExecutor:
                               and self._consensus.secured(wm, task_for_target(t)))
             action = self._choose(here, mine, ready)
             if isinstance(action, Inspect) and action.target not in self._marked:
-                action = self._start(now_s, wm, action)
+                if now_s < self._catch_up_until_s:
+                    self.catch_up_waits += 1
+                    action = Idle()
+                else:
+                    action = self._start(now_s, wm, action)
         except (ServerUnreachable, RequestTimeout):
             self.errors += 1
             return self._last
@@ -209,6 +223,7 @@ class InspectionExecutor:
         if self.default_leader is None:
             return
         views = wm.liveness()
+        was_in_contact, was_suspected = self._in_contact, self._suspected
         self._views = {v.peer: v for v in views}
         for view in views:  # since when each peer has been heard without a suspicion
             if view.suspected:
@@ -224,12 +239,16 @@ class InspectionExecutor:
         if self._bidder is not None:  # leaderless: in contact while hearing a majority
             heard = sum(1 for v in views if not v.suspected) + 1
             self._in_contact = not views or 2 * heard > len(views) + 1
-            return
-        claims = read_claims(wm)
-        self._terms = writer_terms(claims, self.default_leader)
-        leader = current_leader(claims, self.default_leader).vehicle
-        self._leader = leader
-        self._in_contact = leader == self.vehicle_id or leader not in self._suspected
+        else:
+            claims = read_claims(wm)
+            self._terms = writer_terms(claims, self.default_leader)
+            leader = current_leader(claims, self.default_leader).vehicle
+            self._leader = leader
+            self._in_contact = leader == self.vehicle_id or leader not in self._suspected
+        if self._in_contact and not was_in_contact:
+            regained = [v for v in views if v.peer in was_suspected and not v.suspected]
+            if regained:
+                self._catch_up_until_s = now_s + max(v.suspect_after_s for v in regained)
 
 
     def _still_mine(self, wm: WorldModel, target: str) -> bool:

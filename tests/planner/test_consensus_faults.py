@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import random
 
-from planner.actions import Idle, Inspect
+from planner.actions import GoTo, Idle, Inspect
 from planner.auction import WITHDRAWN, AuctionBidder
 from planner.consensus import VOTE
 from planner.executor import InspectionExecutor
@@ -236,6 +236,50 @@ def test_a_result_obtained_cut_off_goes_out_once_back_and_nobody_took_the_task()
         me.heard(peer, heal_s + SUSPECT_S)
     team.decide("iauv2", heal_s + SUSPECT_S)
     assert [pv.value for pv in me.history(TARGET, "classification")] == ["artefact"]
+
+
+def _secured_then_cut_off_on_the_way(team: _Team) -> tuple[_Client, float]:
+    """The task is iauv2's with every vote, but iauv2 is cut off before it reaches the
+    target; it comes back (hears everyone) at the returned time, knowing nothing newer."""
+    team.plan("iauv2", 1.0)
+    team.send_all()
+    for name in ("iauv1", "iauv3"):
+        team.decide(name, 2.0)
+    team.send_all()
+    me = team.clients["iauv2"]
+    assert isinstance(team.decide("iauv2", 2.5, x_m=50.0), GoTo)
+    for peer in ("sauv1", "iauv1", "iauv3"):
+        me.silent(peer, 3.0, 200.0)
+    assert isinstance(team.decide("iauv2", 200.0, x_m=50.0), Idle)  # no leader: holds
+    heal_s = 300.0
+    for peer in ("sauv1", "iauv1", "iauv3"):
+        me.heard(peer, heal_s)
+    return me, heal_s
+
+
+def test_a_vehicle_back_from_a_cut_does_not_start_on_the_votes_it_held_before_it():
+    team = _Team()
+    me, heal_s = _secured_then_cut_off_on_the_way(team)
+    # meanwhile the others gave iauv2 up and the leader re-planned the task to iauv1
+    team.plan("iauv1", 150.0)
+    team.send_all(skip=(("sauv1", "iauv2"), ("iauv1", "iauv2"), ("iauv3", "iauv2")))
+    # back at its target, holding every vote for its own old fact: it waits
+    assert isinstance(team.decide("iauv2", heal_s), Idle)
+    assert isinstance(team.decide("iauv2", heal_s + SUSPECT_S - 1.0), Idle)
+    assert team.executors["iauv2"].catch_up_waits == 2
+    team.send_all()  # the repair brings what happened meanwhile
+    assert not isinstance(team.decide("iauv2", heal_s + SUSPECT_S + 1.0), Inspect)
+    assert me.latest(TASK, "inProgressBy") is None  # iauv2 never started it
+    plan = me.latest(TASK, "assignee")
+    assert plan is not None and plan.value == EntityRef("vehicle/iauv1")
+
+
+def test_the_catch_up_after_a_cut_is_bounded_by_the_suspicion_time():
+    team = _Team()
+    _, heal_s = _secured_then_cut_off_on_the_way(team)
+    assert isinstance(team.decide("iauv2", heal_s + 1.0), Idle)
+    # nobody took the task: once caught up it starts on the votes it holds
+    assert isinstance(team.decide("iauv2", heal_s + SUSPECT_S + 1.0), Inspect)
 
 
 def test_a_result_waits_for_the_leader_to_be_heard_after_the_inspection():
