@@ -280,7 +280,7 @@ def build_vehicle(scenario: Scenario, spec: VehicleSpec, targets: Sequence[Targe
                                       default_leader=scenario.leader,
                                       guard_s=scenario.executor_check_period_s,
                                       inspection_s=scenario.inspection_duration_s,
-                                      takeover_wait_s=scenario.takeover_wait_s)
+                                      takeover_after_s=scenario.takeover_after_s)
         truth = {t.entity: t.true_class for t in targets}
         return InspectionVehicle(spec, scenario, truth, executor, start_s=start_s,
                                  declare_interests=declare_interests)
@@ -307,6 +307,6 @@ def build_allocator(scenario: Scenario, seed: int, *, vehicle: str | None = None
                           guard_s=scenario.executor_check_period_s,
                           liveness_check_s=scenario.executor_check_period_s,
                           inspection_s=scenario.inspection_duration_s,
-                          takeover_wait_s=scenario.takeover_wait_s)
+                          takeover_after_s=scenario.takeover_after_s)
     return LeadershipAllocator(me, allocator, default_leader=scenario.leader,
                                check_period_s=scenario.executor_check_period_s)

@@ -92,9 +92,9 @@ class Scenario:
     link: ChannelParams
     heartbeat_s: float = 0.0
     """Longest silence between a vehicle's packets; 0 sends in every own TDMA slot."""
-    takeover_wait_s: float = 0.0
-    """How much longer than its release (see ``planner.leadership.released_peers``) work a
-    vehicle given up on had started is left to it before another vehicle repeats it."""
+    takeover_after_s: float = 0.0
+    """The silence after which work a vehicle given up on had started may be repeated by
+    another vehicle (see ``planner.leadership.released_peers``)."""
     link_mode: str = "reliable"
     """``reliable`` (our sync core) or ``paper-like`` (each value sent once, no repair)."""
     calibration_seeds: tuple[int, int] | None = None

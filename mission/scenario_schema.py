@@ -97,7 +97,7 @@ class LivenessTable(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     and how long a vehicle given up on keeps the work it started."""
 
     heartbeat_s: NonNegative
-    takeover_wait_s: NonNegative
+    takeover_after_s: NonNegative
 
 
 class SyncTable(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -141,7 +141,7 @@ FIELDS: dict[str, tuple[str, str]] = {
     "position_report_period_s": ("planning", "position_report_period_s"),
     "time_limit_s": ("mission", "time_limit_s"),
     "heartbeat_s": ("liveness", "heartbeat_s"),
-    "takeover_wait_s": ("liveness", "takeover_wait_s"),
+    "takeover_after_s": ("liveness", "takeover_after_s"),
     "link_mode": ("sync", "mode"),
     "calibration_seeds": ("calibration", "seeds"),
 }

@@ -60,18 +60,18 @@ class Allocator:
     rejoins. A task marked in progress (``inProgressBy``) by a vehicle of the sub-team
     stays with it; one marked by a given-up vehicle is reassigned only once that vehicle
     is released (given up for ``inspection_s`` longer: an inspection it had under way
-    would be over; and ``takeover_wait_s`` more for a cut-off vehicle to come back with
-    its result) and nothing else is left (the vehicle may be cut off, not dead, and
-    finish it). A change of the
-    sub-team re-plans at once (efficient, improved); with ``liveness_check_s`` the
-    allocator also wakes that often to notice one.
+    would be over; and silent for ``takeover_after_s``, the time a cut-off vehicle is
+    given to come back with its result) and nothing else is left (the vehicle may be
+    cut off, not dead, and finish it). A change of the sub-team re-plans at once
+    (efficient, improved); with ``liveness_check_s`` the allocator also wakes that often
+    to notice one.
     """
 
     def __init__(self, leader_vehicle: str, method: Method, rng: random.Random, *,
                  replan_period_s: float, makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT,
                  service_m: float = 0.0, guard_s: float = 0.0,
                  liveness_check_s: float | None = None, inspection_s: float = 0.0,
-                 takeover_wait_s: float = 0.0) -> None:
+                 takeover_after_s: float = 0.0) -> None:
         self.leader = vehicle_entity(leader_vehicle)
         self.method: Method = check_method(method)
         if self.method == "auction":
@@ -90,9 +90,9 @@ class Allocator:
             raise ValueError(f"liveness_check_s must be > 0, got {liveness_check_s}")
         if not math.isfinite(inspection_s) or inspection_s < 0:
             raise ValueError(f"inspection_s must be >= 0, got {inspection_s}")
-        if not math.isfinite(takeover_wait_s) or takeover_wait_s < 0:
-            raise ValueError(f"takeover_wait_s must be >= 0, got {takeover_wait_s}")
-        self.takeover_wait_s = float(takeover_wait_s)
+        if not math.isfinite(takeover_after_s) or takeover_after_s < 0:
+            raise ValueError(f"takeover_after_s must be >= 0, got {takeover_after_s}")
+        self.takeover_after_s = float(takeover_after_s)
         self.guard_s = float(guard_s)
         self.inspection_s = float(inspection_s)
         self.liveness_check_s = liveness_check_s
@@ -139,7 +139,7 @@ class Allocator:
         given_up = given_up_peers(views, self.guard_s)
         self._released = frozenset(
             "vehicle/" + v for v in released_peers(views, self.guard_s, self.inspection_s,
-                                               self.takeover_wait_s))
+                                               self.takeover_after_s))
         team = {v: p for v, p in inspection_team(read_vehicles(wm)).items()
                 if v.split("/", 1)[1] not in given_up}
         members = frozenset(team)

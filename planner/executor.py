@@ -73,7 +73,7 @@ class InspectionExecutor:
                  arrival_tolerance_m: float = DEFAULT_ARRIVAL_TOLERANCE_M,
                  sa_iterations: int = DEFAULT_SA_ITERATIONS,
                  default_leader: str | None = None, guard_s: float = 0.0,
-                 inspection_s: float = 0.0, takeover_wait_s: float = 0.0) -> None:
+                 inspection_s: float = 0.0, takeover_after_s: float = 0.0) -> None:
         self.vehicle = vehicle_entity(vehicle)
         self.vehicle_id = self.vehicle.split("/", 1)[1]
         self.default_leader = default_leader
@@ -81,9 +81,9 @@ class InspectionExecutor:
         if not math.isfinite(inspection_s) or inspection_s < 0:
             raise ValueError(f"inspection_s must be >= 0, got {inspection_s}")
         self.inspection_s = float(inspection_s)
-        if not math.isfinite(takeover_wait_s) or takeover_wait_s < 0:
-            raise ValueError(f"takeover_wait_s must be >= 0, got {takeover_wait_s}")
-        self.takeover_wait_s = float(takeover_wait_s)
+        if not math.isfinite(takeover_after_s) or takeover_after_s < 0:
+            raise ValueError(f"takeover_after_s must be >= 0, got {takeover_after_s}")
+        self.takeover_after_s = float(takeover_after_s)
         self._bidder = AuctionBidder(self.vehicle_id) if method == "auction" else None
         self._consensus = TaskConsensus(self.vehicle_id, leaderless=method == "auction")
         self._given_up: frozenset[str] = frozenset()
@@ -233,7 +233,7 @@ class InspectionExecutor:
         self._suspected = suspected_peers(views)
         self._given_up = given_up_peers(views, self.guard_s)
         self._released = released_peers(views, self.guard_s, self.inspection_s,
-                                        self.takeover_wait_s)
+                                        self.takeover_after_s)
         self._consensus.given_up, self._consensus.released = self._given_up, self._released
         self._consensus.shared_store = not views
         if self._bidder is not None:  # leaderless: in contact while hearing a majority

@@ -87,19 +87,19 @@ def given_up_peers(views: Iterable[PeerLiveness], guard_s: float) -> frozenset[s
 
 
 def released_peers(views: Iterable[PeerLiveness], guard_s: float, inspection_s: float,
-                   takeover_wait_s: float = 0.0) -> frozenset[str]:
-    """Peers given up on (see ``given_up_peers``) for one inspection and
-    ``takeover_wait_s`` longer: whatever they started before they could notice their own
-    isolation (their own suspicion takes as long as ours) is finished by now, so an
-    inspection they had under way or a task promised to them may be taken over.
+                   takeover_after_s: float = 0.0) -> frozenset[str]:
+    """Peers given up on (see ``given_up_peers``) for one inspection longer, and silent
+    for at least ``takeover_after_s``: whatever they started before they could notice
+    their own isolation (their own suspicion takes as long as ours) is finished by now,
+    so an inspection they had under way or a task promised to them may be taken over.
 
     A peer cut off, not dead, may still hold a result for it, and no silence tells the
-    two apart (docs/resilience.md): ``takeover_wait_s`` is how much longer a cut-off
-    peer is given to come back with it before the work is repeated (a dead peer's work
-    is then repeated that much later)."""
+    two apart (docs/resilience.md): ``takeover_after_s`` is the silence a cut-off peer is
+    given to come back with it before the work is repeated (a dead peer's work then
+    waits for that silence too)."""
     return frozenset(v.peer for v in views if v.suspected
-                     and v.silence_s >= (v.suspect_after_s + guard_s + inspection_s
-                                         + takeover_wait_s))
+                     and v.silence_s >= max(v.suspect_after_s + guard_s + inspection_s,
+                                            takeover_after_s))
 
 
 def should_take_over(me: str, leader: str, candidates: Iterable[str],

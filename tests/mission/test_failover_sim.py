@@ -71,7 +71,7 @@ def test_a_result_left_in_the_outbox_of_a_cut_off_vehicle_is_not_repeated(
         method: str, per: float, seed: int, partition: str):
     # In these missions (the fault experiment's 15-minute partition) iauv2 had classified
     # a target and the result had not left it when the cut began; the others gave it up.
-    # Without the takeover wait they inspect that target again: a duplicate.
+    # Without the takeover silence they inspect that target again: a duplicate.
     paper = load_scenario()
 
     def summary(scenario: Scenario) -> dict[str, Any]:
@@ -79,10 +79,10 @@ def test_a_result_left_in_the_outbox_of_a_cut_off_vehicle_is_not_repeated(
                                packet_error_rate=per, faults=fault_plan((), (partition,)))
         return run_mission(config).summary
 
-    eager = summary(paper.with_overrides(takeover_wait_s=0.0))
+    eager = summary(paper.with_overrides(takeover_after_s=0.0))
     assert eager["completed"] and eager["duplicate_inspections"] == 1
     s = summary(paper)
-    assert paper.takeover_wait_s > 15 * 60
+    assert paper.takeover_after_s > 15 * 60
     assert s["completed"] and s["duplicate_inspections"] == 0
     assert s["classified_counts"] == {"sauv1": 10, "iauv1": 10, "iauv2": 10}
 

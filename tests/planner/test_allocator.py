@@ -157,8 +157,8 @@ def test_constructor_checks_arguments() -> None:
     with pytest.raises(ValueError):
         Allocator("not a vehicle!", "greedy", random.Random(0), replan_period_s=1.0)
     for wait in (-1.0, float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="takeover_wait_s"):
+        with pytest.raises(ValueError, match="takeover_after_s"):
             Allocator("sauv1", "greedy", random.Random(0), replan_period_s=1.0,
-                      takeover_wait_s=wait)
-        with pytest.raises(ValueError, match="takeover_wait_s"):
-            InspectionExecutor("iauv1", "greedy", random.Random(0), takeover_wait_s=wait)
+                      takeover_after_s=wait)
+        with pytest.raises(ValueError, match="takeover_after_s"):
+            InspectionExecutor("iauv1", "greedy", random.Random(0), takeover_after_s=wait)

@@ -56,15 +56,17 @@ def test_given_up_needs_the_guard_beyond_the_threshold():
     assert given_up_peers([view], 40.0) == frozenset()
 
 
-def test_released_one_inspection_and_the_takeover_wait_after_being_given_up():
+def test_released_one_inspection_after_being_given_up_and_not_before_the_takeover_silence():
     # suspected after 60 s, given up 20 s later; released 30 s (an inspection) after that,
-    # and with a takeover wait only once that much more silence has passed
+    # and with a takeover silence only once the peer has been silent that long
     def view(silence_s: float) -> PeerLiveness:
         return PeerLiveness("iauv2", 0.0, silence_s, 10, 1, 0.1, 60.0, True)
     assert released_peers([view(109.0)], 20.0, 30.0) == frozenset()
     assert released_peers([view(110.0)], 20.0, 30.0) == {"iauv2"}
-    assert released_peers([view(110.0)], 20.0, 30.0, takeover_wait_s=1200.0) == frozenset()
-    assert released_peers([view(1310.0)], 20.0, 30.0, takeover_wait_s=1200.0) == {"iauv2"}
+    assert released_peers([view(110.0)], 20.0, 30.0, takeover_after_s=1200.0) == frozenset()
+    assert released_peers([view(1199.0)], 20.0, 30.0, takeover_after_s=1200.0) == frozenset()
+    assert released_peers([view(1200.0)], 20.0, 30.0, takeover_after_s=1200.0) == {"iauv2"}
+    assert released_peers([view(109.0)], 20.0, 30.0, takeover_after_s=50.0) == frozenset()
     heard_again = PeerLiveness("iauv2", 2000.0, 5000.0, 10, 1, 0.1, 60.0, False)
     assert released_peers([heard_again], 20.0, 30.0, 1200.0) == frozenset()
 
