@@ -106,6 +106,8 @@ class Allocator:
         self.reassigned = 0
         self.tasks_created = 0
         self.assignments_written = 0
+        self.plans_restated = 0
+        """Assignments written again because a lower term's later value hid them."""
         self.replans = 0
         self.errors = 0
         self.pressure = LinkPressure("allocator")
@@ -135,6 +137,7 @@ class Allocator:
         targets = read_targets(wm)
         tasks = read_tasks(wm, self.terms)
         self._create_tasks(now_s, wm, targets, tasks)
+        self._restate_hidden_plans(now_s, wm, targets, tasks)
         views = wm.liveness()
         given_up = given_up_peers(views, self.guard_s)
         self._released = frozenset(
@@ -241,6 +244,33 @@ class Allocator:
         self._write_assignments(now_s, wm, tasks, allocation, team)
 
     # ------------------------------------------------------------------ writes
+    def _restate_hidden_plans(self, now_s: float, wm: WorldModel,
+                              targets: Mapping[str, TargetView],
+                              tasks: Mapping[str, TaskView]) -> None:
+        """Write again, under this leader's term and at ``now_s``, every open task's
+        assignment whose deciding plan value (highest writer term) is not also the task's
+        newest ``assignee`` value by time. After a split (two leaders, one cut off) a
+        lower-term leader's later-stamped value hides the higher term's plan from the
+        link, which carries an assignment as latest-only state (its newest value): the
+        vehicles that hold only the hidden-by value would vote for it for good, and the
+        assignee would wait for their votes."""
+        if self.terms is None or len(self.terms) <= 1:
+            return
+        values: list[NewValue] = []
+        for task in tasks.values():
+            if task.plan is None or task.assignee is None or task.state == DONE:
+                continue
+            target = targets.get(task.target) if task.target is not None else None
+            if target is not None and target.classification is not None:
+                continue
+            newest = wm.latest(task.entity, "assignee")
+            if newest is not None and newest.fact_id != task.plan.fact_id:
+                values.append(NewValue(task.entity, "assignee", EntityRef(task.assignee),
+                                       now_s))
+        if values:
+            wm.assert_values(values)
+            self.plans_restated += len(values)
+
     def _write_assignments(self, now_s: float, wm: WorldModel, tasks: Mapping[str, TaskView],
                            allocation: Mapping[str, str], team: Mapping[str, object]) -> None:
         values: list[NewValue] = []
