@@ -135,6 +135,22 @@ class LiveServer:
         self._log.close()
 
 
+def linked_server(tmp: Path, *extra: str) -> Iterator[LiveServer]:
+    """A module fixture's body: sauv1's server with a link to a two-vehicle team (a fresh
+    team key under ``tmp``), at time scale 20, ready; killed afterwards."""
+    from tests.conftest import _free_port
+
+    key = tmp / "team.key"
+    key.write_text(os.urandom(16).hex())
+    live = LiveServer("sauv1", tmp / "data", _free_port(), "--time-scale", "20", "--link",
+                      "--team", "sauv1,iauv1", "--team-key-file", str(key), *extra)
+    try:
+        live.wait_ready()
+        yield live
+    finally:
+        live.kill()
+
+
 @pytest.fixture
 def start_server(tmp_path: Path, free_port: Callable[[], int]) -> Iterator[
         Callable[..., LiveServer]]:

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -18,7 +17,7 @@ from tests.helpers.waiting import wait_for
 from wm_client.transport import Session
 from wm_client.wire import pack, unpack
 
-from .conftest import LiveServer
+from .conftest import LiveServer, linked_server
 
 pytestmark = pytest.mark.live
 DEADLINE_S = 2.0
@@ -61,18 +60,7 @@ ATTACKS: dict[str, list[tuple[str, bytes, str]]] = {
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    from tests.conftest import _free_port
-
-    tmp = tmp_path_factory.mktemp("hostile_inputs")
-    key = tmp / "team.key"
-    key.write_text(os.urandom(16).hex())
-    live = LiveServer("sauv1", tmp / "data", _free_port(), "--time-scale", "20", "--link",
-                      "--team", "sauv1,iauv1", "--team-key-file", str(key))
-    try:
-        live.wait_ready()
-        yield live
-    finally:
-        live.kill()
+    yield from linked_server(tmp_path_factory.mktemp("hostile_inputs"))
 
 
 def _ask(session: Session, op: str, payload: bytes) -> dict[str, Any]:

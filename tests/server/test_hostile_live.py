@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import threading
 import time
@@ -24,7 +23,7 @@ from wm_client.model import NewValue
 from wm_client.transport import Session
 from wm_client.wire import pack, unpack
 
-from .conftest import LiveServer
+from .conftest import LiveServer, linked_server
 
 pytestmark = pytest.mark.live
 VALUES = " ".join(str(i) for i in range(100))
@@ -35,19 +34,8 @@ TIME_LIMIT_S = 2.0
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    from tests.conftest import _free_port
-
-    tmp = tmp_path_factory.mktemp("hostile")
-    key = tmp / "team.key"
-    key.write_text(os.urandom(16).hex())
-    live = LiveServer("sauv1", tmp / "data", _free_port(), "--time-scale", "20", "--link",
-                      "--team", "sauv1,iauv1", "--team-key-file", str(key),
-                      "--sparql-timeout-s", str(TIME_LIMIT_S))
-    try:
-        live.wait_ready()
-        yield live
-    finally:
-        live.kill()
+    yield from linked_server(tmp_path_factory.mktemp("hostile"),
+                             "--sparql-timeout-s", str(TIME_LIMIT_S))
 
 
 def _link_stats(endpoint: str) -> dict[str, Any]:
