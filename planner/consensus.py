@@ -204,6 +204,13 @@ class TaskConsensus:
         pending = (self.book.promised_to(task) & self.given_up) - self.released
         return start_check(wm, task, ballot.label, self.voters(wm), pending).secured
 
+    def voted_since(self, wm: WorldModel, task: str, since_s: float) -> bool:
+        """True if every voter a start of ``task`` needs (``voters``) wrote its newest vote
+        on it at or after ``since_s`` (mission time)."""
+        newest = newest_per_source(wm.history(task, VOTE), lambda value: isinstance(value, str))
+        return all(voter in newest and newest[voter].timestamp_s >= since_s
+                   for voter in self.voters(wm))
+
     def still_ours(self, wm: WorldModel, task: str) -> bool:
         """True if a task this vehicle started is still agreed to be its own: ``secured``,
         or every required voter's newest vote is still for the fact it was started on

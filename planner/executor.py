@@ -106,6 +106,7 @@ class InspectionExecutor:
         self._suspected: frozenset[str] = frozenset()
         self._views: dict[str, PeerLiveness] = {}
         self._catch_up_until_s = -math.inf
+        self._regained_s = -math.inf
         self._contact_since: dict[str, float] = {}
         self._leader: str | None = None
         self.replans = 0
@@ -152,7 +153,9 @@ class InspectionExecutor:
         (it waits at its target, counted in ``catch_up_waits``): what they did meanwhile
         (a start, a result, a newer plan) is still on its way in the link's repair, and
         the votes it holds from before the cut would let it start a task that another
-        vehicle took over and finished while it was away.
+        vehicle took over and finished while it was away. A task whose every required
+        vote was written since contact came back may start at once: those voters agreed
+        knowing what happened meanwhile.
         """
         here = check_position(position)
         try:
@@ -183,7 +186,8 @@ class InspectionExecutor:
                               and self._consensus.secured(wm, task_for_target(t)))
             action = self._choose(here, mine, ready)
             if isinstance(action, Inspect) and action.target not in self._marked:
-                if now_s < self._catch_up_until_s:
+                if now_s < self._catch_up_until_s and not self._consensus.voted_since(
+                        wm, task_for_target(action.target), self._regained_s):
                     self.catch_up_waits += 1
                     action = Idle()
                 else:
@@ -249,6 +253,7 @@ class InspectionExecutor:
             regained = [v for v in views if v.peer in was_suspected and not v.suspected]
             if regained:
                 self._catch_up_until_s = now_s + max(v.suspect_after_s for v in regained)
+                self._regained_s = now_s
 
 
     def _still_mine(self, wm: WorldModel, target: str) -> bool:

@@ -282,6 +282,22 @@ def test_the_catch_up_after_a_cut_is_bounded_by_the_suspicion_time():
     assert isinstance(team.decide("iauv2", heal_s + SUSPECT_S + 1.0), Inspect)
 
 
+def test_votes_written_since_contact_came_back_end_the_catch_up_for_their_task():
+    team = _Team()
+    _, heal_s = _secured_then_cut_off_on_the_way(team)
+    assert isinstance(team.decide("iauv2", heal_s), Idle)  # catching up: old votes only
+    # the leader plans the task to iauv2 again, knowing all that happened; the others
+    # vote for that new fact after the heal
+    team.plan("iauv2", heal_s + 1.0)
+    team.send_all()
+    for name in ("iauv1", "iauv3"):
+        team.clients[name].heard("iauv2", heal_s + 2.0)
+        team.decide(name, heal_s + 2.0)
+    team.send_all()
+    assert isinstance(team.decide("iauv2", heal_s + 3.0), Inspect)  # before SUSPECT_S
+    assert team.executors["iauv2"].catch_up_waits == 1
+
+
 def test_a_result_waits_for_the_leader_to_be_heard_after_the_inspection():
     team = _Team()
     _started(team)
