@@ -187,12 +187,15 @@ class TaskConsensus:
         """The inspection peers whose votes a start needs: every inspection-capable
         vehicle this one knows, less itself and the peers it has given up on (none on a
         shared store: every vehicle reads the same facts at once)."""
+        return self._inspection_peers(wm) - self.given_up
+
+    def _inspection_peers(self, wm: WorldModel) -> frozenset[str]:
         if self.shared_store:
             return frozenset()
         me = "vehicle/" + self.vehicle_id
         return frozenset(
             v.entity.split("/", 1)[1] for v in read_vehicles(wm).values()
-            if INSPECTION_CAPABILITY in v.capabilities and v.entity != me) - self.given_up
+            if INSPECTION_CAPABILITY in v.capabilities and v.entity != me)
 
     def secured(self, wm: WorldModel, task: str) -> bool:
         """True if the team agrees ``task`` is this vehicle's: the fact that gives it to
@@ -205,11 +208,12 @@ class TaskConsensus:
         return start_check(wm, task, ballot.label, self.voters(wm), pending).secured
 
     def voted_since(self, wm: WorldModel, task: str, since_s: float) -> bool:
-        """True if every voter a start of ``task`` needs (``voters``) wrote its newest vote
-        on it at or after ``since_s`` (mission time)."""
+        """True if every inspection peer, given up on or not, wrote its newest vote on
+        ``task`` at or after ``since_s`` (mission time). (A peer still given up on just
+        after a heal may be the very one that took the task over.)"""
         newest = newest_per_source(wm.history(task, VOTE), lambda value: isinstance(value, str))
         return all(voter in newest and newest[voter].timestamp_s >= since_s
-                   for voter in self.voters(wm))
+                   for voter in self._inspection_peers(wm))
 
     def still_ours(self, wm: WorldModel, task: str) -> bool:
         """True if a task this vehicle started is still agreed to be its own: ``secured``,

@@ -298,6 +298,23 @@ def test_votes_written_since_contact_came_back_end_the_catch_up_for_their_task()
     assert team.executors["iauv2"].catch_up_waits == 1
 
 
+def test_a_peer_not_yet_heard_after_a_cut_keeps_the_catch_up_going():
+    team = _Team()
+    me, heal_s = _secured_then_cut_off_on_the_way(team)
+    me.silent("iauv1", 3.0, heal_s)  # iauv1 (it may have taken the task) not heard yet
+    assert isinstance(team.decide("iauv2", heal_s), Idle)  # back in contact: catching up
+    team.plan("iauv2", heal_s + 1.0)
+    team.send_all(skip=(("iauv1", "iauv2"),))
+    team.clients["iauv3"].heard("iauv2", heal_s + 2.0)
+    team.decide("iauv3", heal_s + 2.0)
+    team.send("iauv3", "iauv2")
+    me.silent("iauv1", 3.0, heal_s + 3.0)
+    # iauv1 is given up on, so the start rule leaves it out, but the fresh votes of the
+    # others do not end the catch-up while it is not heard
+    assert isinstance(team.decide("iauv2", heal_s + 3.0), Idle)
+    assert team.executors["iauv2"].catch_up_waits == 2
+
+
 def test_a_result_waits_for_the_leader_to_be_heard_after_the_inspection():
     team = _Team()
     _started(team)
