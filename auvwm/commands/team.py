@@ -380,7 +380,12 @@ def _up_locked(args: argparse.Namespace, compose: Path, project_name: str,
     code = supervisor.run()
     if result is not None and result.exists():
         text = result.read_text(encoding="utf-8").strip()
-        supervisor.log("mission_result", result=_json_or_text(text))
+        parsed = _json_or_text(text)
+        supervisor.log("mission_result", result=parsed)
+        if isinstance(parsed, dict):
+            from auvwm.live.result_line import result_line
+
+            print(result_line(parsed, code), file=sys.stderr, flush=True)
         if log_dir is not None:
             _finish_live_log(log_dir, text)
     return code
