@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from wm_client.api import EntityState, LinkBacklog, PeerLiveness
@@ -87,6 +87,8 @@ class WorldModelService:
         self._next_seq = store.max_seq(vehicle) + 1
         self._started_s = clock.now_s()
         self.sync: LinkSync | None = None
+        self.link_packet_bytes: int | None = None
+        """The link's packet size, once a sync core is attached with it."""
         self.sparql_runner: SparqlRunner | None = None
         """Where store queries run (the live server's killable worker); None: in-process."""
         self.extra_stats: dict[str, Callable[[], dict[str, Any]]] = {}
@@ -106,13 +108,16 @@ class WorldModelService:
             self.attach_sync(sync)
 
     # ----------------------------------------------------------------- sync wiring
-    def attach_sync(self, sync: LinkSync) -> None:
+    def attach_sync(self, sync: LinkSync, max_packet_bytes: int | None = None) -> None:
         """Connect a sync core (once), tell it everything already stored and the interests
-        declared so far (a declaration is never lost for coming before the link)."""
+        declared so far (a declaration is never lost for coming before the link).
+        ``max_packet_bytes``: the link's packet size; a value that cannot fit in one
+        packet is then refused at ``assert`` (no peer could ever receive it)."""
         with self._lock:
             if self.sync is not None:
                 raise RuntimeError("a sync core is already attached")
             self.sync = sync
+            self.link_packet_bytes = max_packet_bytes
             sync.on_stored(list(self.store.iter_all()), self.clock.now_s())
             if self._interests:
                 sync.set_local_interests(list(self._interests), self.clock.now_s())
@@ -215,6 +220,7 @@ class WorldModelService:
                     )
             if not stored:
                 return []
+            self._refuse_if_unsendable(stored, known, batch_classes)
             self.store.add_unsynced(stored)
             self._next_seq = first + len(stored)
             self.counters["asserted"] += len(stored)
@@ -229,6 +235,28 @@ class WorldModelService:
             with self._lock:
                 self._after_store(stored)
         return stored
+
+    def _refuse_if_unsendable(self, stored: Sequence[PropertyValue],
+                              known: Mapping[str, str | None],
+                              batch_classes: Mapping[str, str]) -> None:
+        """InvalidKnowledge for the first value too large for any link packet. Only long
+        strings and vectors can be (every other value is a few bytes), so only they are
+        measured."""
+        max_bytes = self.link_packet_bytes
+        if self.sync is None or max_bytes is None:
+            return
+        floor = max(1, max_bytes // 4)
+        for index, pv in enumerate(stored):
+            value = pv.value
+            size = len(value) if isinstance(value, str | tuple) else 0
+            if size * (8 if isinstance(value, tuple) else 1) < floor:
+                continue
+            cls = batch_classes.get(pv.entity) or known.get(pv.entity)
+            if not self.sync.fits_packet(pv, cls, max_bytes):
+                raise InvalidKnowledge(
+                    f"{_item(index, pv.entity, pv.prop)}: the value does not fit in one "
+                    f"{max_bytes}-byte link packet, so no peer could ever receive it "
+                    "(shorten it, or split it over several properties)")
 
     def _refuse_if_busy(self, values: Sequence[NewValue]) -> None:
         if self.sync is not None and holds_reliable(values):

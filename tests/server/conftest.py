@@ -69,6 +69,10 @@ class RecordingSync:
     def backlog(self, now_s: float) -> LinkBacklog:
         return self.backlog_now
 
+    def fits_packet(self, value: PropertyValue, entity_class: str | None,
+                    max_bytes: int) -> bool:
+        return len(repr(value.value)) < max_bytes
+
 
 
 

@@ -46,12 +46,13 @@ class Pair:
     """A server under attack (sauv1) and a peer (iauv1) that wants everything."""
 
     def __init__(self, *, high_water_values: int | None = 1000,
-                 max_future_s: float | None = 60.0) -> None:
+                 max_future_s: float | None = 60.0, packet_bytes: int | None = None) -> None:
         self.clock = ManualClock(1000.0)
         self.sync = SyncCore("sauv1", KEY, class_of=lambda _e: None, roster=ROSTER,
                              high_water_values=high_water_values)
         self.service = WorldModelService("sauv1", MemoryStore(), clock=self.clock,
-                                         sync=self.sync, max_future_s=max_future_s)
+                                         max_future_s=max_future_s)
+        self.service.attach_sync(self.sync, packet_bytes)
         self.peer = SyncCore("iauv1", KEY, class_of=lambda _e: None, roster=ROSTER)
         self.peer.set_local_interests([Interest()], 1000.0)
         self.sync.set_local_interests([Interest()], 1000.0)
@@ -135,6 +136,23 @@ def test_values_larger_than_a_packet_cannot_keep_the_link_busy_forever() -> None
     assert reply["ok"], reply
     pair.cycles(4)
     assert ("target/1", "classification") in [(v.entity, v.prop) for v in pair.received]
+
+
+def test_a_value_too_large_for_any_link_packet_is_a_bad_request() -> None:
+    # The live server knows its link's packet size: a value that can never fit one would
+    # be stored here and never reach a peer, so the writer is told at once instead.
+    pair = Pair(packet_bytes=512)
+    refused(pair.service, "assert", {"values": [
+        ["mission/2", "type", "Mission", None],
+        ["mission/2", "allocationMethod", "x" * 4000, None]]},
+        "does not fit in one 512-byte link packet")
+    assert pair.service.latest("mission/2", "type") is None  # nothing of the batch stored
+    assert call(pair.service, "assert", {"values": [
+        ["mission/2", "type", "Mission", None],
+        ["mission/2", "allocationMethod", "y" * 300, None]]})["ok"]
+    pair.cycles(4)
+    assert ("mission/2", "allocationMethod") in [(v.entity, v.prop) for v in pair.received]
+    assert pair.sync.stats()["values_too_large"] == 0
 
 
 @pytest.mark.parametrize("expression, text", [

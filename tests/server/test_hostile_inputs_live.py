@@ -43,6 +43,8 @@ ATTACKS: dict[str, list[tuple[str, bytes, str]]] = {
          "beyond what the link carries"),
         ("assert", pack({"values": [["mission/1", "term", 2**64 - 1, None]]}),
          "signed 64-bit"),
+        ("assert", pack({"values": [["target/1", "name", "x" * 4000, None]]}),
+         "does not fit in one 512-byte link packet"),
     ],
     "malformed msgpack and odd shapes": [
         ("assert", b"\xc1", "not valid msgpack"),

@@ -287,7 +287,7 @@ def build_link(
                     high_water_values=high_water if high_water > 0 else None,
                     repair=getattr(args, "sync_mode", "reliable") == "reliable")
     service.liveness_tracker = liveness
-    service.attach_sync(sync)
+    service.attach_sync(sync, schedule.params.max_packet_bytes)
     if interests:
         service.declare_interest(interests)
     return LinkDriver(service, session, clock, schedule=schedule, prefix=args.prefix)

@@ -56,3 +56,9 @@ class LinkSync(Protocol):
     def backlog(self, now_s: float) -> LinkBacklog:
         """What the link still owes each peer; ``busy`` above the high-water mark."""
         ...
+
+    def fits_packet(self, value: PropertyValue, entity_class: str | None,
+                    max_bytes: int) -> bool:
+        """True if ``value`` (of an entity of ``entity_class``) fits in a packet of
+        ``max_bytes`` that holds nothing else: False means no peer could ever get it."""
+        ...

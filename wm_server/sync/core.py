@@ -36,6 +36,7 @@ from wm_server.sync.peers import FactId, PeerState
 from wm_server.sync.reports import report_on_other, report_on_us
 from wm_server.sync.send_index import IndexChange
 from wm_server.sync.sent_log import SentLog
+from wm_server.sync.varint import WireError
 
 DEFAULT_CYCLE_S = 30.0  # our slot interval until it has been measured
 
@@ -377,6 +378,19 @@ class SyncCore:
     def _owes_interests(self) -> bool:
         return (not self.repair or not self._peers
                 or any(not p.confirms_my_interests for p in self._peers.values()))
+
+    def fits_packet(self, value: PropertyValue, entity_class: str | None,
+                    max_bytes: int) -> bool:
+        """True if ``value`` fits in an otherwise empty packet of ``max_bytes`` (see
+        ``PacketBuilder.fits_alone``); a value the wire cannot encode does not fit."""
+        builder = PacketBuilder(key=self._key, source=self._vehicle,
+                                packet_seq=self._next_seq or 0, base_time_s=value.timestamp_s,
+                                interest_hash=self._interest_hash, max_bytes=max_bytes,
+                                roster=self._roster)
+        try:
+            return builder.fits_alone(value, entity_class)
+        except (WireError, KeyError, OverflowError):
+            return False
 
     def _builder(self, now_s: float, max_bytes: int) -> PacketBuilder:
         if self._next_seq is None:
