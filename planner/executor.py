@@ -118,9 +118,9 @@ class InspectionExecutor:
         self.results_dropped = 0
         self.holds = 0
         self.vote_waits = 0
+        """Decisions at a target spent waiting for the team's votes (``planner.consensus``)."""
         self.catch_up_waits = 0
         """Decisions at a target spent catching up after contact came back (``decide``)."""
-        """Decisions at a target spent waiting for the team's votes (``planner.consensus``)."""
 
     @property
     def plan(self) -> tuple[str, ...]:
