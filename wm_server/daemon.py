@@ -232,6 +232,7 @@ def _keep_interests(service: WorldModelService, data_dir: Path) -> None:
     declaration there: a restarted server asks its peers for the same values at once,
     whether or not its clients notice the restart (``wm_server.interest_file``). A
     ``--interest`` given on the command line is declared later and wins."""
+    saved: tuple[Interest, ...] | None = None
     try:
         saved = read_interests(data_dir)
         if saved:
@@ -241,9 +242,14 @@ def _keep_interests(service: WorldModelService, data_dir: Path) -> None:
         LOG.warning("interests_unreadable", extra={
             "error": str(exc), "note": "asking peers for nothing until a client declares"})
 
+    saved_last = [saved]  # what the file holds (None: unknown or no file)
+
     def save(interests: tuple[Interest, ...]) -> None:
+        if interests == saved_last[0]:  # a client re-declaring the same: no disk write
+            return
         try:
             write_interests(data_dir, interests)
+            saved_last[0] = interests
         except OSError as exc:  # a broken disk: the interests still hold in this process
             LOG.warning("interests_not_saved", extra={"error": str(exc)})
 

@@ -96,6 +96,8 @@ class WorldModelService:
         self.liveness_tracker = liveness
         self._interests: tuple[Interest, ...] = ()
         self.on_interests: Callable[[tuple[Interest, ...]], None] | None = None
+        self._interest_generation = 0
+        self._interest_save_lock = threading.Lock()
         """Told of every declaration once it is accepted (the daemon persists them)."""
         self.counters: dict[str, int] = {
             "asserted": 0, "link_packets_in": 0, "link_values_new": 0,
@@ -363,11 +365,18 @@ class WorldModelService:
             raise InvalidKnowledge(f"the interests take {wire_bytes} bytes on the link; at "
                                    f"most {MAX_INTEREST_BYTES} fit in a packet")
         with self._lock:
-            self._interests = tuple(items)
+            self._interests = declared = tuple(items)
+            self._interest_generation += 1
+            generation = self._interest_generation
             if self.sync is not None:
                 self.sync.set_local_interests(list(items), self.clock.now_s())
-            if self.on_interests is not None:  # under the lock: the file keeps the last
-                self.on_interests(self._interests)
+        if self.on_interests is not None:
+            # Outside the service lock (the file is fsynced: asserts and the link must not
+            # wait on a disk), one save at a time, and only the newest declaration's: a
+            # newer one saves itself, so the file keeps the last.
+            with self._interest_save_lock:
+                if generation == self._interest_generation:
+                    self.on_interests(declared)
 
     @property
     def interests(self) -> tuple[Interest, ...]:

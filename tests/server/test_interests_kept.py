@@ -67,3 +67,66 @@ def test_a_damaged_interest_file_is_refused_naming_the_file(tmp_path: Path, text
     (tmp_path / INTERESTS_FILE).write_text(text)
     with pytest.raises(InterestFileError, match=INTERESTS_FILE):
         read_interests(tmp_path)
+
+
+def test_saving_the_interests_holds_up_neither_asserts_nor_the_link() -> None:
+    # The file is fsynced: a client flooding `interest` requests made every assert and
+    # every link packet wait on the disk while the service lock was held.
+    import threading
+
+    from wm_client.model import NewValue
+
+    service = WorldModelService("iauv1", MemoryStore(), clock=ManualClock(500.0))
+    service.attach_sync(RecordingSync("iauv1"))
+    in_save, release = threading.Event(), threading.Event()
+    saves: list[tuple[Interest, ...]] = []
+
+    def slow_disk(interests: tuple[Interest, ...]) -> None:
+        in_save.set()
+        assert release.wait(10.0)
+        saves.append(interests)
+
+    service.on_interests = slow_disk
+    declaring = threading.Thread(target=service.declare_interest, args=(INSPECTION,))
+    declaring.start()
+    try:
+        assert in_save.wait(10.0)
+        done = threading.Event()
+
+        def write() -> None:
+            service.assert_values([NewValue("vehicle/iauv1", "type", "InspectionAUV", 1.0)])
+            service.link_packet(501.0, 512)
+            done.set()
+
+        threading.Thread(target=write).start()
+        assert done.wait(10.0), "an assert waited for the interest file"
+    finally:
+        release.set()
+        declaring.join(10.0)
+    assert saves == [INSPECTION]
+
+
+def test_only_the_newest_declaration_is_saved_when_two_race() -> None:
+    import threading
+
+    service = WorldModelService("iauv1", MemoryStore(), clock=ManualClock(500.0))
+    first_in, release = threading.Event(), threading.Event()
+    saves: list[tuple[Interest, ...]] = []
+
+    def disk(interests: tuple[Interest, ...]) -> None:
+        if not saves and not first_in.is_set():
+            first_in.set()
+            assert release.wait(10.0)
+        saves.append(interests)
+
+    service.on_interests = disk
+    first = threading.Thread(target=service.declare_interest, args=(INSPECTION[:1],))
+    first.start()
+    assert first_in.wait(10.0)
+    second = threading.Thread(target=service.declare_interest, args=(INSPECTION,))
+    second.start()
+    release.set()
+    first.join(10.0)
+    second.join(10.0)
+    assert saves[-1] == INSPECTION  # the file ends with the newest declaration
+    assert service.interests == INSPECTION
