@@ -381,14 +381,14 @@ class SyncCore:
 
     def fits_packet(self, value: PropertyValue, entity_class: str | None,
                     max_bytes: int) -> bool:
-        """True if ``value`` fits in an otherwise empty packet of ``max_bytes`` (see
-        ``PacketBuilder.fits_alone``); a value the wire cannot encode does not fit."""
-        builder = PacketBuilder(key=self._key, source=self._vehicle,
-                                packet_seq=self._next_seq or 0, base_time_s=value.timestamp_s,
-                                interest_hash=self._interest_hash, max_bytes=max_bytes,
-                                roster=self._roster)
+        """True if ``value`` fits in an otherwise empty packet of ``max_bytes``; a value
+        the wire cannot encode does not fit."""
+        empty = PacketBuilder(key=self._key, source=self._vehicle,
+                              packet_seq=self._next_seq or 0, base_time_s=value.timestamp_s,
+                              interest_hash=self._interest_hash, max_bytes=max_bytes,
+                              roster=self._roster)
         try:
-            return builder.fits_alone(value, entity_class)
+            return empty.try_add(value, entity_class)
         except (WireError, KeyError, OverflowError):
             return False
 
