@@ -34,6 +34,7 @@ from planner.leadership import (
 )
 from planner.tsp import DEFAULT_SA_ITERATIONS, distance_m
 from planner.visit_order import PlanRecord, check_position, order_visits
+from planner.witness import SilenceWitness
 from wm_client.api import (
     LinkBusy,
     PeerLiveness,
@@ -88,6 +89,7 @@ class InspectionExecutor:
         self._consensus = TaskConsensus(self.vehicle_id, leaderless=method == "auction")
         self._given_up: frozenset[str] = frozenset()
         self._released: frozenset[str] = frozenset()
+        self._witness = SilenceWitness()
         self.method: Method = check_method(method)
         if not math.isfinite(arrival_tolerance_m) or arrival_tolerance_m < 0:
             raise ValueError(f"arrival_tolerance_m must be >= 0, got {arrival_tolerance_m}")
@@ -235,9 +237,12 @@ class InspectionExecutor:
             else:
                 self._contact_since.setdefault(view.peer, now_s)
         self._suspected = suspected_peers(views)
-        self._given_up = given_up_peers(views, self.guard_s)
-        self._released = released_peers(views, self.guard_s, self.inspection_s,
-                                        self.takeover_after_s)
+        self._witness.observe(now_s, views)  # a silence counts only if others were heard
+        self._given_up = self._witness.witnessed(now_s, views,
+                                                 given_up_peers(views, self.guard_s))
+        self._released = self._given_up & released_peers(views, self.guard_s,
+                                                         self.inspection_s,
+                                                         self.takeover_after_s)
         self._consensus.given_up, self._consensus.released = self._given_up, self._released
         self._consensus.shared_store = not views
         if self._bidder is not None:  # leaderless: in contact while hearing a majority

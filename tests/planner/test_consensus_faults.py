@@ -45,10 +45,11 @@ class _Client(LocalClient):
     def heard(self, peer: str, at_s: float) -> None:
         self.views[peer] = PeerLiveness(peer, at_s, 0.0, 10, 0, 0.0, SUSPECT_S, False)
 
-    def silent(self, peer: str, since_s: float, now_s: float) -> None:
+    def silent(self, peer: str, since_s: float, now_s: float,
+               threshold_s: float = SUSPECT_S) -> None:
         silence = now_s - since_s
-        self.views[peer] = PeerLiveness(peer, since_s, silence, 10, 0, 0.0, SUSPECT_S,
-                                        silence > SUSPECT_S, 1)
+        self.views[peer] = PeerLiveness(peer, since_s, silence, 10, 0, 0.0, threshold_s,
+                                        silence > threshold_s, 1)
 
     def receive(self, values: list[PropertyValue]) -> None:
         self.service.store.add([pv for pv in values
@@ -109,6 +110,23 @@ class _Team:
     def decide(self, vehicle: str, t: float, x_m: float = 0.0) -> object:
         return self.executors[vehicle].decide(t, self.clients[vehicle], (x_m, 0.0, Z))
 
+    def tick(self, vehicle: str, from_s: float, to_s: float, step_s: float = 5.0) -> None:
+        """``vehicle`` decides every ``step_s`` from ``from_s`` up to before ``to_s``, each
+        peer the test has not made silent heard at each step: its executor sees them
+        heard through the silence of the others (witnesses, ``planner.witness``). The
+        actions are not looked at."""
+        client = self.clients[vehicle]
+        t = from_s
+        while t < to_s:
+            for peer, view in list(client.views.items()):
+                if view.suspicions == 0:  # (``silent`` views count a suspicion)
+                    client.heard(peer, t)
+            self.decide(vehicle, t)
+            t += step_s
+        for peer, view in list(client.views.items()):
+            if view.suspicions == 0:
+                client.heard(peer, to_s)
+
     def classifications(self) -> list[PropertyValue]:
         return [pv for c in self.clients.values() for pv in c.history(TARGET, "classification")
                 if pv.source == c.service.vehicle]
@@ -129,9 +147,14 @@ def test_a_vote_that_never_arrives_keeps_the_assignee_waiting_at_its_target():
 
 
 def _silent_for(team: _Team, peer: str, since_s: float, silence_s: float) -> float:
-    """iauv2 has not heard ``peer`` since ``since_s`` for ``silence_s``; returns now."""
+    """iauv2 has not heard ``peer`` since ``since_s`` for ``silence_s``, and has heard the
+    rest of the team throughout (they witness the silence: ``planner.witness``); returns
+    now."""
     now = since_s + silence_s
-    team.clients["iauv2"].silent(peer, since_s, now)
+    me = team.clients["iauv2"]
+    me.silent(peer, since_s, since_s)
+    team.tick("iauv2", since_s, now)
+    me.silent(peer, since_s, now)
     return now
 
 
@@ -201,9 +224,13 @@ def test_a_result_obtained_cut_off_is_held_and_dropped_once_the_task_went_elsewh
     team.plan("iauv1", 150.0)
     team.send_all(skip=(("iauv2", "iauv1"), ("iauv2", "iauv3"), ("iauv1", "iauv2"),
                         ("iauv3", "iauv2"), ("sauv1", "iauv2")))
+    for name in ("iauv1", "iauv3"):  # the others hear the rest of the team throughout
+        team.clients[name].silent("iauv2", cut_s, cut_s)
+        team.tick(name, cut_s, 151.0)
     team.clients["iauv3"].silent("iauv2", cut_s, 151.0)  # given up on by the others
     team.decide("iauv3", 151.0)
     team.send("iauv3", "iauv1")
+    team.tick("iauv1", 151.0, 151.0 + 90.0)
     team.clients["iauv1"].silent("iauv2", cut_s, 151.0 + 90.0)
     assert isinstance(team.decide("iauv1", 151.0 + 90.0), Inspect)
     # the partition heals: iauv2 hears everyone again, but not everything yet
@@ -378,6 +405,26 @@ def test_of_two_bidders_that_both_inspected_the_earlier_gives_its_result_up():
     assert team.executors["iauv2"].results_dropped == 1 and team.classifications() == []
     vote = me.latest(TASK, VOTE)
     assert vote is not None and vote.source == "iauv2" and vote.value == "iauv1#900"
+
+
+def test_a_bidder_cut_off_from_all_gives_nobody_up_on_a_shorter_threshold():
+    # the attack of fault seed 44003: iauv2 wins the task in its own view (iauv1's bid
+    # and vote never reached it), then hears nobody; it learnt a short threshold for
+    # iauv1 and a long one for the search vehicle, so it suspects (and would give up)
+    # iauv1 while still counting itself in contact through sauv1. iauv1, on the other
+    # side, gave iauv2 up and took the task: iauv2 must not start it too.
+    team = _Team("auction", TEAM[:3])
+    me = team.clients["iauv2"]
+    for t in (1.0, 2.0):
+        team.decide("iauv2", t)
+        team.send("iauv2", "iauv1")
+    cut_s, long_s = 3.0, 10_000.0
+    for t in range(3, 400, 5):
+        me.silent("iauv1", cut_s, float(t))
+        me.silent("sauv1", cut_s, float(t), threshold_s=long_s)
+        assert not isinstance(team.decide("iauv2", float(t)), Inspect), t
+    assert "iauv1" in {v.peer for v in me.liveness() if v.suspected}
+    assert team.classifications() == []
 
 
 def test_every_bid_written_is_the_value_the_other_bidders_store():
