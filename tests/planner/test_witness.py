@@ -30,11 +30,16 @@ def _drive(witness: SilenceWitness, heard: dict[str, list[float]], thresholds: d
     return views
 
 
+def _every_10s(*spans: tuple[int, int]) -> list[float]:
+    """Packet times every 10 s over each (from, to) span, both ends included."""
+    return [float(t) for start, end in spans for t in range(start, end + 1, 10)]
+
+
 def test_a_vehicle_cut_off_from_all_gives_nobody_up_though_one_threshold_is_shorter():
     # the attack of seed 44003: this vehicle hears nobody from 100 s; iauv1's threshold
     # here is 300 s, sauv1's 900 s, so at 500 s iauv1 is suspected and sauv1 is not
-    heard = {"iauv1": [float(t) for t in range(0, 101, 10)],
-             "sauv1": [float(t) for t in range(0, 101, 10)]}
+    heard = {"iauv1": _every_10s((0, 100)),
+             "sauv1": _every_10s((0, 100))}
     thresholds = {"iauv1": 300.0, "sauv1": 900.0}
     witness = SilenceWitness()
     views = _drive(witness, heard, thresholds, 500.0)
@@ -43,8 +48,8 @@ def test_a_vehicle_cut_off_from_all_gives_nobody_up_though_one_threshold_is_shor
 
 
 def test_a_dead_peer_is_given_up_when_the_rest_of_the_team_was_heard_throughout():
-    heard = {"iauv1": [float(t) for t in range(0, 101, 10)],
-             "sauv1": [float(t) for t in range(0, 601, 10)]}
+    heard = {"iauv1": _every_10s((0, 100)),
+             "sauv1": _every_10s((0, 600))}
     thresholds = {"iauv1": 300.0, "sauv1": 300.0}
     witness = SilenceWitness()
     views = _drive(witness, heard, thresholds, 500.0)
@@ -57,9 +62,8 @@ def test_just_after_a_heal_the_cut_still_shows_in_the_witness():
     # both fell silent at 100 s; the link came back at 450 s and only sauv1 was heard:
     # its 350 s silence reaches into the last threshold (300 s), so it witnesses nothing
     # until it has been heard for a whole threshold after the heal
-    heard = {"iauv1": [float(t) for t in range(0, 101, 10)],
-             "sauv1": [*[float(t) for t in range(0, 101, 10)],
-                       *[float(t) for t in range(450, 1000, 10)]]}
+    heard = {"iauv1": _every_10s((0, 100)),
+             "sauv1": _every_10s((0, 100), (450, 999))}
     thresholds = {"iauv1": 300.0, "sauv1": 300.0}
     witness = SilenceWitness()
     views = _drive(witness, heard, thresholds, 480.0)
