@@ -349,22 +349,24 @@ class InspectionExecutor:
                        ) -> bool:
         """A result of ours is written only while the team still agrees the task is ours
         (``planner.consensus``) and once every peer that could give the task to another
-        vehicle (the leader; leaderless: the inspection peers not given up on, and a
-        majority of the team with us, so a vehicle cut off from all holds its results)
+        vehicle (the leader; leaderless, or when this vehicle leads itself: the inspection
+        peers not given up on, and a majority of the team with us, so a vehicle cut off
+        from all holds its results)
         was heard after the inspection ended, so the link worked after it; a peer heard
         again after a suspicion since then must have been heard for its own suspicion
         time (the link's repair brings what changed meanwhile: another vehicle may have
         taken the task over while we were cut off)."""
         if not self._consensus.still_ours(wm, task_for_target(target)):
             return False
-        if self._bidder is not None:
+        if self._bidder is not None or self._leader == self.vehicle_id:
+            # nobody above us: a majority of the team must have been heard after it
             required = set(self._consensus.voters(wm))
             heard = sum(1 for v in self._views.values()
                         if v.last_heard_s is not None and v.last_heard_s > done_s)
             if self._views and 2 * (heard + 1) <= len(self._views) + 1:
                 return False
         else:
-            required = {self._leader} if self._leader not in (None, self.vehicle_id) else set()
+            required = {self._leader} if self._leader is not None else set()
         return heard_after(required, self._views, self._contact_since, done_s, now_s)
 
     def _write_result(self, now_s: float, wm: WorldModel, target: str, label: str) -> None:

@@ -1,6 +1,7 @@
 # Rule: every allocation-capable vehicle may run an allocator; only the leader of the
 # highest term it knows allocates, the others stand by. A standby that suspects the
-# leader (and every vehicle before it in succession order) claims the next term and
+# leader (and every vehicle before it in succession order), and has heard a majority
+# of the team through the leader's silence, claims the next term and
 # rebuilds the plan from its own replica; a leader that learns of a higher term stands
 # down. Written only against WorldModel: no I/O, no clock.
 """LeadershipAllocator: an Allocator that leads or stands by, by term."""
@@ -20,6 +21,7 @@ from planner.leadership import (
     suspected_peers,
     writer_terms,
 )
+from planner.witness import SilenceWitness
 from wm_client.api import LinkBusy, RequestTimeout, ServerUnreachable, WorldModel
 
 
@@ -44,6 +46,7 @@ class LeadershipAllocator:
         self.pressure = allocator.pressure
         self.leading = False
         self.errors = 0
+        self._witness = SilenceWitness()
 
     def step(self, now_s: float, wm: WorldModel) -> float:
         """Lead (allocate) or stand by at ``now_s``; return when to be stepped next."""
@@ -53,11 +56,15 @@ class LeadershipAllocator:
             if leader.vehicle != self.vehicle:
                 self.leading = False
                 views = wm.liveness()
+                self._witness.observe(now_s, views)
                 suspected = suspected_peers(views)
                 candidates = {v.entity.split("/", 1)[1] for v in read_vehicles(wm).values()
                               if ALLOCATION_CAPABILITY in v.capabilities} | {self.vehicle}
                 if not should_take_over(self.vehicle, leader.vehicle, candidates, suspected,
-                                        len(views) + 1):
+                                        len(views) + 1) or leader.vehicle not in \
+                        self._witness.witnessed(now_s, views, {leader.vehicle}):
+                    # a leader's silence counts only if a majority was heard through it: a
+                    # standby cut off from all must not claim (``planner.witness``)
                     return now_s + self.check_period_s
                 term = max([c.term for c in claims], default=0) + 1
                 claim_leadership(wm, now_s, self.vehicle, term)

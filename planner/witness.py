@@ -3,9 +3,11 @@
 # per-peer suspicion thresholds differ (each is learnt from that peer's own losses), so it
 # may give one peer up while still trusting another it has not heard either: both sides
 # of a partition would then take the same task. A peer is given up on only while a
-# majority of the team (this vehicle counted) has witnesses: peers not suspected, with no
-# silence as long as the peer's suspicion threshold in the last such threshold (a silence
-# that reaches into that window counts whole, so just after a heal the cut still shows).
+# majority of the team (this vehicle counted) has witnesses: peers not suspected, heard
+# since the peer became suspected (two peers that fell silent together witness nothing),
+# with no silence as long as the peer's suspicion threshold in the last such threshold (a
+# silence that reaches into that window counts whole, so just after a heal the cut still
+# shows).
 # Pure bookkeeping on the liveness views handed in: no clock, no I/O.
 """Witnessed silences: give a peer up only if the rest of the team was heard meanwhile."""
 
@@ -72,9 +74,9 @@ class SilenceWitness:
     def witnessed(self, now_s: float, views: Sequence[PeerLiveness],
                   candidates: Iterable[str]) -> frozenset[str]:
         """The ``candidates`` (peers about to be given up on) whose silence a majority of
-        the team witnessed: this vehicle and every other peer, not suspected, with no
-        silence as long as the candidate's threshold within the last threshold
-        (``views``: the team less this vehicle)."""
+        the team witnessed: this vehicle and every other peer, not suspected, heard since
+        the candidate became suspected, with no silence as long as the candidate's
+        threshold within the last threshold (``views``: the team less this vehicle)."""
         by_peer = {v.peer: v for v in views}
         team = len(by_peer) + 1
         out = set()
@@ -83,10 +85,12 @@ class SilenceWitness:
             if view is None:
                 continue
             threshold_s = view.suspect_after_s
+            suspected_since_s = now_s - view.silence_s + threshold_s
             witnesses = 1
             for other in by_peer.values():
-                if other.peer == peer or other.suspected:
-                    continue
+                if other.peer == peer or other.suspected or other.last_heard_s is None \
+                        or other.last_heard_s <= suspected_since_s:
+                    continue  # (two peers silent since about the same time: no witness)
                 gap_s = self.longest_silence_s(other.peer, now_s - threshold_s, now_s)
                 if gap_s is not None and gap_s < threshold_s:
                     witnesses += 1

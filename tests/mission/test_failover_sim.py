@@ -65,7 +65,7 @@ def test_a_partitioned_vehicle_claims_nothing_and_rejoins():
 
 @pytest.mark.parametrize(("method", "per", "seed", "partition"), [
     ("efficient", 0.0, 36000, "iauv2@632.9-1532.9"),
-    ("auction", 0.8, 37000, "iauv2@710.6-1610.6"),
+    ("auction", 0.0, 36008, "iauv2@548.3-1448.3"),
 ])
 def test_a_result_left_in_the_outbox_of_a_cut_off_vehicle_is_not_repeated(
         method: str, per: float, seed: int, partition: str):

@@ -14,6 +14,7 @@ from planner.actions import GoTo, Idle, Inspect
 from planner.auction import WITHDRAWN, AuctionBidder
 from planner.consensus import VOTE
 from planner.executor import InspectionExecutor
+from planner.leadership import claim_leadership
 from tests.planner.conftest import add_target, add_vehicle
 from wm_client.api import PeerLiveness
 from wm_client.clock import ManualClock
@@ -471,3 +472,22 @@ def test_a_vehicle_restarted_mid_inspection_or_holding_its_result_inspects_again
     team.hear_all(done_s + 2.0 + INSPECTION_S)
     team.decide("iauv2", done_s + 2.0 + INSPECTION_S)
     assert [pv.value for pv in team.classifications()] == ["artefact"]
+
+
+def test_a_vehicle_that_leads_itself_holds_a_result_until_a_majority_is_heard_after_it():
+    # iauv2 took the lead (term 1) and inspects as well: with no leader above it, a result
+    # of its own waits, like a bidder's, for a majority of the team heard after the
+    # inspection (cut off just after it, it would otherwise sit in its outbox while the
+    # others take the task over)
+    team = _Team()
+    _started(team)
+    me = team.clients["iauv2"]
+    claim_leadership(me, 3.5, "iauv2", 1)
+    team.executors["iauv2"].complete_inspection(33.0, me, TARGET, "artefact")
+    for peer in ("sauv1", "iauv1", "iauv3"):
+        me.silent(peer, 30.0, 36.0)  # nobody heard since 30 s, nobody suspected yet
+    team.decide("iauv2", 36.0)
+    assert me.history(TARGET, "classification") == []
+    team.hear_all(37.0)
+    team.decide("iauv2", 37.0)
+    assert [pv.value for pv in me.history(TARGET, "classification")] == ["artefact"]

@@ -110,3 +110,18 @@ def test_a_team_of_two_never_witnesses():
     views = [_view("sauv1", 0.0, 1000.0, 100.0)]
     witness.observe(1000.0, views)
     assert witness.witnessed(1000.0, views, {"sauv1"}) == frozenset()
+
+
+def test_a_peer_last_heard_before_the_other_fell_silent_too_is_no_witness():
+    # iauv1 last heard at 100 s (threshold 90 s: suspected from 190 s); sauv1 at 150 s
+    # and then nothing: at 200 s its 50 s silence is short, but it was not heard since
+    # iauv1 became suspected, so both may have gone quiet in one cut
+    witness = SilenceWitness()
+    for t in range(100, 201):
+        views = [_view("iauv1", 100.0, float(t), 90.0),
+                 _view("sauv1", min(float(t), 150.0), float(t), 1000.0)]
+        witness.observe(float(t), views)
+    assert witness.witnessed(200.0, views, {"iauv1"}) == frozenset()
+    views = [_view("iauv1", 100.0, 201.0, 90.0), _view("sauv1", 201.0, 201.0, 1000.0)]
+    witness.observe(201.0, views)  # sauv1 heard again: its 51 s silence is short enough
+    assert witness.witnessed(201.0, views, {"iauv1"}) == {"iauv1"}
