@@ -87,20 +87,25 @@ def test_a_result_left_in_the_outbox_of_a_cut_off_vehicle_is_not_repeated(
     assert s["classified_counts"] == {"sauv1": 10, "iauv1": 10, "iauv2": 10}
 
 
-def test_a_plan_hidden_by_a_cut_off_leaders_later_value_is_written_again():
+@pytest.mark.parametrize("seed", [2, 3])
+def test_a_plan_hidden_by_a_cut_off_leaders_later_value_is_written_again(seed: int):
     # sauv1 cut off: iauv1 takes term 1; iauv1 cut off: iauv2 takes term 2 while iauv1,
     # still leading in its own view, stamps later assignments. The link carries the
     # newest-stamped one, so iauv1 never got term 2's plan and kept voting for its own:
-    # the assignee waited for that vote until the time limit (7 of 8 classified).
-    config = MissionConfig(load_scenario(), seed=3, targets=8, packet_error_rate=0.5,
+    # on seed 3 the assignee waited for that vote until the time limit (7 of 8
+    # classified). Since relayers repeat values in flight to a peer deaf to their writer
+    # (stop 19), seed 3 completes without a restated plan; on seed 2 the leader still
+    # restates one (the mechanism stays exercised).
+    config = MissionConfig(load_scenario(), seed=seed, targets=8, packet_error_rate=0.5,
                            faults=fault_plan((), ("sauv1@476.7-776", "iauv1@1154.1-1362.6")))
-    mission = MissionRun(config.resolved(), 3, faults=config.faults)
+    mission = MissionRun(config.resolved(), seed, faults=config.faults)
     mission.run()
     s = mission.result().summary
     assert [c["term"] for c in s["leader_changes"]] == [1, 2]
     assert s["completed"], s["classified_counts"]
     assert s["duplicate_inspections"] == 0
-    assert sum(a.allocator.plans_restated for a in mission.allocators.values()) > 0
+    if seed == 2:
+        assert sum(a.allocator.plans_restated for a in mission.allocators.values()) > 0
 
 
 def test_no_fault_no_suspicion_no_change():

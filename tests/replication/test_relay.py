@@ -65,6 +65,34 @@ def test_a_dead_writers_values_still_reach_a_peer_that_missed_them() -> None:
                                team.now_s + 3000.0)
 
 
+def test_a_dead_writers_value_in_flight_to_a_deaf_peer_rides_every_packet_with_room():
+    # The attack of fault seed 59846 (auction, PER 0.8): an inspection vehicle's result
+    # reached only one peer before it died. That peer, the only path left, sent it one
+    # copy per report round (sent, wait for the other's report, send again), 1,140 s at
+    # PER 0.8, while the other gave the dead one up and inspected the target again. A
+    # relayed value in flight to a peer that does not hear its writer now goes again in
+    # every packet that has room, like our own values.
+    team = SimTeam(("sauv1", "iauv1", "iauv2"), params=ChannelParams(packet_error_rate=0.8),
+                   seed=4, interests_by_vehicle={v: ALL for v in ("sauv1", "iauv1", "iauv2")})
+    team.channel.block("sauv1", "iauv2")  # iauv2 never hears the writer
+    team.run_until(600.0)  # the peers have long heard each other (at this loss rate)
+    team.client("sauv1").assert_values([NewValue("target/1", "type", "Target", 1.0),
+                                        NewValue("target/1", "classification", "debris", 1.0)])
+    fact = next(pv.fact_id for pv in team.store("sauv1").iter_all()
+                if pv.prop == "classification")
+    assert team.run_until_true(lambda: team.store("iauv1").contains(*fact), 1200.0)
+    team.mute("sauv1")
+    start = team.service("iauv1").stats()["sync"]
+    assert team.run_until_true(lambda: team.store("iauv2").contains(*fact),
+                               team.now_s + 3000.0)
+    end = team.service("iauv1").stats()["sync"]
+    packets = end["packets_sent"] - start["packets_sent"]
+    copies = (end["values_relayed"] + end["values_resent"]
+              - start["values_relayed"] - start["values_resent"])
+    assert packets >= 3  # the value was lost on the way a few times: a real test of it
+    assert copies >= packets - 1
+
+
 def test_relaying_is_bounded_and_falls_silent_once_everyone_holds_everything() -> None:
     team_ids = ("sauv1", "iauv1", "iauv2", "iauv3", "iauv4")
     team = SimTeam(team_ids, params=ChannelParams(packet_error_rate=0.4), seed=5,

@@ -2,10 +2,11 @@
 # "Scheduling"). 1. Latest-only state (positions, assignments, status) first, within a
 # guaranteed share: this vehicle's own state before anything, then the state whose
 # receivers' copies are oldest. 2. Reliable backlog in the rest, whole entity bundles,
-# by priority then oldest-wanted. 3. State beyond its share. 4. Our own values still in
-# flight, again, in the space left. Others' values (relaying) take at most their share
-# while our own compete for the room (then whatever room is left), and go only where a
-# peer is known or presumed to lack them.
+# by priority then oldest-wanted. 3. State beyond its share. 4. Values still in flight,
+# again, in the space left: our own, then others' on their way to a peer that does not
+# hear their writer (a relay may be its only path: the writer died). Others' values
+# (relaying) take at most their share while our own compete for the room (then whatever
+# room is left), and go only where a peer is known or presumed to lack them.
 """The packet scheduler of the sync core."""
 
 from __future__ import annotations
@@ -151,7 +152,8 @@ class _Fill:
 
     def gather(self) -> tuple[dict[FactId, float], dict[FactId, tuple[int, int]]]:
         """Due facts (with the age of the peers' copies for state), and facts in flight
-        (number of peers, oldest packet seq)."""
+        (number of peers, oldest packet seq): our own, and others' on their way to a peer
+        that does not hear their writer (we may be its only path to them)."""
         due: dict[FactId, float] = {}
         again: dict[FactId, tuple[int, int]] = {}
         candidates = self.index.candidates
@@ -160,6 +162,10 @@ class _Fill:
             for fact in peer.want:
                 seq = peer.inflight.get(fact)
                 if seq is not None:
+                    source = candidates[fact].source
+                    if source != self.vehicle and not peer.deaf_to(
+                            source, now_s, self.hear_window_s):
+                        continue
                     count, oldest = again.get(fact, (0, seq))
                     again[fact] = (count + 1, min(seq, oldest))
                 elif self.due(peer, fact):
@@ -294,10 +300,10 @@ class _Fill:
             self.add_unit([fact], resend=False, relay_ok=self.relay_room())
         for unit in [*units, *([f] for f in left)]:  # others' beyond theirs, in the room left
             self.add_unit(unit, resend=False, relay_ok=True)
-        if self.policy.redundant:  # 4. our own values in flight, again
-            resend = [f for f in again if f not in due and f not in self.in_packet
-                      and candidates[f].source == self.vehicle]
-            resend.sort(key=lambda f: (-again[f][0], again[f][1], info[f].order))
+        if self.policy.redundant:  # 4. values in flight again: ours, then relays to the deaf
+            resend = [f for f in again if f not in due and f not in self.in_packet]
+            resend.sort(key=lambda f: (candidates[f].source != self.vehicle, -again[f][0],
+                                       again[f][1], info[f].order))
             units2, state2 = self.units(resend)
             for unit in [*units2, *([f] for f in state2)]:
                 self.add_unit(unit, resend=True, relay_ok=self.relay_room())
