@@ -26,7 +26,7 @@ KEEP_THRESHOLDS = 2.0
 class _Witness:
     """What one peer's packets looked like, from the views observed so far."""
 
-    last_s: float | None = None  # its last packet seen
+    last_s: float  # its last packet seen
     silences: list[tuple[float, float]] = field(default_factory=list)
     """Past silences (from, to) at least as long as the shortest threshold in view."""
 
@@ -49,11 +49,12 @@ class SilenceWitness:
         shortest = min(v.suspect_after_s for v in views)
         forget_before = now_s - KEEP_THRESHOLDS * max(v.suspect_after_s for v in views)
         for view in views:
-            state = self._peers.setdefault(view.peer, _Witness())
+            state = self._peers.get(view.peer)
             heard = view.last_heard_s
-            if state.last_s is None:  # its silence now is known, not what came before
-                state.last_s = now_s - view.silence_s
-            elif heard is not None and heard > state.last_s:
+            if state is None:  # its silence now is known, not what came before
+                self._peers[view.peer] = _Witness(now_s - view.silence_s)
+                continue
+            if heard is not None and heard > state.last_s:
                 if heard - state.last_s >= shortest:
                     state.silences.append((state.last_s, heard))
                 state.last_s = heard
@@ -63,7 +64,7 @@ class SilenceWitness:
         """The longest silence of ``peer`` that reaches past ``since_s`` (counted whole),
         its current one included; None if it was never observed."""
         state = self._peers.get(peer)
-        if state is None or state.last_s is None:
+        if state is None:
             return None
         longest = now_s - state.last_s
         for start_s, end_s in state.silences:

@@ -46,6 +46,13 @@ class _Client(LocalClient):
     def heard(self, peer: str, at_s: float) -> None:
         self.views[peer] = PeerLiveness(peer, at_s, 0.0, 10, 0, 0.0, SUSPECT_S, False)
 
+    def hear_unsilenced(self, at_s: float) -> None:
+        """Every peer not made silent by the test (``silent`` views count a suspicion) is
+        heard at ``at_s``."""
+        for peer, view in list(self.views.items()):
+            if view.suspicions == 0:
+                self.heard(peer, at_s)
+
     def silent(self, peer: str, since_s: float, now_s: float,
                threshold_s: float = SUSPECT_S) -> None:
         silence = now_s - since_s
@@ -119,14 +126,10 @@ class _Team:
         client = self.clients[vehicle]
         t = from_s
         while t < to_s:
-            for peer, view in list(client.views.items()):
-                if view.suspicions == 0:  # (``silent`` views count a suspicion)
-                    client.heard(peer, t)
+            client.hear_unsilenced(t)
             self.decide(vehicle, t)
             t += step_s
-        for peer, view in list(client.views.items()):
-            if view.suspicions == 0:
-                client.heard(peer, to_s)
+        client.hear_unsilenced(to_s)
 
     def classifications(self) -> list[PropertyValue]:
         return [pv for c in self.clients.values() for pv in c.history(TARGET, "classification")
