@@ -92,7 +92,9 @@ class Supervisor:
         self.control_dir = control_dir  # the run dir whose control/ mailbox we answer
         self.clock = clock  # the team's mission time, for the launcher's log lines
         self._procs = {name: _Proc(plan.services[name]) for name in plan.order}
-        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        # SimpleQueue: its put is reentrant, so a signal handler may call it while the main
+        # thread is inside get (queue.Queue takes a lock there: the handler deadlocked)
+        self._events: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
         self._failures: list[tuple[float, str, tuple[str, ...]]] = []
         self._stopping = False
         self._stop_reason: str | None = None
