@@ -121,3 +121,14 @@ def prepare_output_dir(text: str | Path) -> Path:
     if not os.access(path, os.W_OK):
         raise ValueError(f"the folder {str(text)!r} is not writable")
     return path
+
+
+def background_cpus(text: str) -> frozenset[int] | None:
+    """``auto``, ``all`` or a CPU list (``1,3-5``) as the server's background CPU set
+    (None: no pinning); see ``wm_server/store/background_cpus.py``."""
+    from wm_server.store.background_cpus import allowed_cpus, choose_background_cpus
+
+    try:
+        return choose_background_cpus(text.strip(), allowed_cpus())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

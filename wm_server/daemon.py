@@ -25,6 +25,7 @@ from wm_client.model import InvalidKnowledge, check_vehicle_id
 from wm_client.transport import Admission, Closeable, Session, TransportError
 from wm_server.api_auth import AuthFileError, load_api_users
 from wm_server.arg_types import (
+    background_cpus,
     endpoint,
     finite_float,
     non_negative_float,
@@ -100,6 +101,13 @@ def add_server_arguments(parser: argparse.ArgumentParser) -> None:
                         help="power (default): an acknowledged write survives a power loss "
                              "(the log is fsynced first, writers share the fsync); process: "
                              "it survives the process (kill -9) only, and writes are faster")
+    parser.add_argument("--background-cpus", type=background_cpus, default="auto",
+                        metavar="auto|all|LIST",
+                        help="CPUs for the store's background work (indexer, RocksDB "
+                             "compaction) and the SPARQL worker, e.g. 1-3: auto (default) "
+                             "leaves the lowest CPU out where there are two or more, so "
+                             "requests never wait behind that work for a core; all: no "
+                             "pinning")
     parser.add_argument("--max-request-bytes", type=positive_int, default=1_048_576,
                         metavar="BYTES",
                         help="largest request payload; bigger ones get a bad_request reply "
@@ -179,7 +187,8 @@ def run_server(args: argparse.Namespace, extra_startup: ExtraStartup | None = No
     started = time.perf_counter()
     data_dir = Path(args.data_dir)
     try:
-        store = open_store(data_dir, durability=args.durability)
+        store = open_store(data_dir, durability=args.durability,
+                           background_cpus=args.background_cpus)
     except Exception as exc:  # a locked, unreadable or corrupt store: say so and stop
         fields = {"data_dir": args.data_dir, "error": f"{type(exc).__name__}: {exc}"}
         if "lock" in str(exc).lower():  # the user's mistake we see most: two servers, one dir
@@ -279,11 +288,18 @@ def _start_sparql(args: argparse.Namespace, service: WorldModelService) -> Sparq
     # The worker starts with the first query (a vehicle that never queries never pays
     # for it); after that a spare is always warm.
     runner = SparqlRunner(store, Path(args.data_dir) / SNAPSHOT_DIR,
-                          timeout_s=args.sparql_timeout_s, max_rows=args.sparql_max_rows)
+                          timeout_s=args.sparql_timeout_s, max_rows=args.sparql_max_rows,
+                          cpus=store.background_cpus)
     service.sparql_runner = runner
     service.extra_stats["sparql"] = runner.stats
     service.extra_stats["durability"] = store.durability_stats
+    service.extra_stats["background"] = store.background_stats
     return runner
+
+
+def _cpus_of(store: object) -> list[int] | None:
+    cpus = getattr(store, "background_cpus", None)  # a MemoryStore has no background work
+    return None if cpus is None else sorted(cpus)
 
 
 def _serve(
@@ -313,6 +329,7 @@ def _serve(
         router.start()
         LOG.info("serving", extra={"key_prefix": base, "endpoint": args.listen,
                                    "values_stored": service.store.count(),
+                                   "background_cpus": _cpus_of(service.store),
                                    "ready_in_s": round(time.perf_counter() - started, 3)})
         while not stop.wait(0.5):
             pass

@@ -25,6 +25,7 @@ import msgpack
 
 from wm_client.model import InvalidKnowledge
 from wm_server.sparql_child import CHILD_NICE, FRAME
+from wm_server.store.background_cpus import pin_process
 from wm_server.store.durable import DurableStore
 from wm_server.store.sparql import MAX_RESULT_BYTES, MAX_ROWS, check_query
 
@@ -116,13 +117,14 @@ class SparqlRunner:
     when the store has changed since the last one, so it sees every value acked before
     it arrived. A query is cancelled after ``timeout_s`` wall seconds (QueryTimeout) and
     refused past ``max_rows`` solutions or ``max_result_bytes`` (InvalidKnowledge); the
-    worker may use ``memory_bytes`` of address space.
+    worker may use ``memory_bytes`` of address space and runs on ``cpus`` (None: every
+    CPU; see ``store/background_cpus.py``).
     """
 
     def __init__(
         self, store: DurableStore, snapshot_root: Path, *, timeout_s: float = DEFAULT_TIMEOUT_S,
         max_rows: int = MAX_ROWS, max_result_bytes: int = MAX_RESULT_BYTES,
-        memory_bytes: int = DEFAULT_MEMORY_BYTES,
+        memory_bytes: int = DEFAULT_MEMORY_BYTES, cpus: frozenset[int] | None = None,
     ) -> None:
         if not timeout_s > 0:
             raise ValueError(f"the SPARQL time limit must be positive, got {timeout_s}")
@@ -132,6 +134,7 @@ class SparqlRunner:
         self.max_rows = max_rows
         self.max_result_bytes = max_result_bytes
         self.memory_bytes = memory_bytes
+        self.cpus = cpus
         shutil.rmtree(self.root, ignore_errors=True)  # snapshots of a previous run
         self.root.mkdir(parents=True)
         self._lock = threading.Lock()
@@ -239,6 +242,8 @@ class SparqlRunner:
                 self._replace_worker()
                 raise RuntimeError("the SPARQL worker process did not start")
             worker.ready = True
+            if self.cpus is not None:  # pinned once started: a query may be waiting for
+                pin_process(worker.proc.pid, self.cpus)  # its start-up (at low priority)
             worker.isolated = bool(hello.get("isolated"))
             if not worker.isolated:
                 LOG.warning("sparql_worker_not_isolated", extra={

@@ -20,6 +20,7 @@ from wm_client.client import ZenohClient
 from wm_client.interest import Interest
 from wm_client.model import EntityRef, NewValue, PropertyValue
 from wm_client.transport import Session
+from wm_server.store.background_cpus import allowed_cpus
 
 from .conftest import LiveServer
 
@@ -71,6 +72,8 @@ def test_assert_latest_history_entities_sparql_stats(client: ZenohClient) -> Non
     assert stats["vehicle"] == "sauv1" and stats["values_stored"] >= 5
     assert stats["entities_by_class"]["InspectionAUV"] >= 1
     assert stats["store_bytes"] > 0
+    allowed = sorted(allowed_cpus())  # the default --background-cpus auto
+    assert stats["background"]["cpus"] == (allowed[1:] if len(allowed) >= 2 else None)
     client.declare_interest([Interest("Target", ("classification",))])
 
 

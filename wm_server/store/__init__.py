@@ -13,9 +13,11 @@ from wm_server.store.memory import MemoryStore
 __all__ = ["DurableStore", "MemoryStore", "WorldStore", "open_store"]
 
 
-def open_store(data_dir: pathlib.Path | None, *, durability: str = "process") -> WorldStore:
+def open_store(data_dir: pathlib.Path | None, *, durability: str = "process",
+               background_cpus: frozenset[int] | None = None) -> WorldStore:
     """A MemoryStore if ``data_dir`` is None, else the DurableStore in that directory
-    (``durability``: ``process`` or ``power``, see ``DurableStore``)."""
+    (``durability``: ``process`` or ``power``; ``background_cpus``: where its background
+    threads run, None for every CPU; see ``DurableStore``)."""
     if data_dir is None:
         return MemoryStore()
-    return DurableStore(data_dir, durability=durability)
+    return DurableStore(data_dir, durability=durability, background_cpus=background_cpus)

@@ -21,6 +21,7 @@ from pyoxigraph import DefaultGraph, Store
 
 from wm_client.model import PropertyValue
 from wm_server.store import rdf_mapping as rdf
+from wm_server.store.background_cpus import StoreThreadPinner, pin_thread
 from wm_server.store.class_index import ClassIndex
 from wm_server.store.gil_slices import free_in_slices
 from wm_server.store.group_commit import GroupCommit, check_durability
@@ -48,10 +49,13 @@ class DurableStore:
     ``ont:latestValue`` links, ``ont:maxSequence`` records and the log's unindexed tail,
     so opening does not scan the history. ``max_backlog`` bounds how many acked values
     may wait for the indexer (``background=False`` indexes inside add(), for tests).
+    With ``background_cpus``, the indexer thread and RocksDB's threads run only on those
+    CPUs (``background_cpus.py``), leaving the others to the requests.
     """
 
     def __init__(self, data_dir: pathlib.Path | str, *, max_backlog: int = MAX_BACKLOG,
-                 background: bool = True, durability: str = "process") -> None:
+                 background: bool = True, durability: str = "process",
+                 background_cpus: frozenset[int] | None = None) -> None:
         self.durability = check_durability(durability)
         self.data_dir = pathlib.Path(data_dir)
         self.data_dir.mkdir(parents=True, exist_ok=True)
@@ -59,6 +63,9 @@ class DurableStore:
         self._lock = threading.RLock()
         self._changed = threading.Condition(self._lock)
         self._store: Store | None = Store(str(self.data_dir / "rdf"))
+        self.background_cpus = background_cpus
+        self._pinner = None if background_cpus is None else StoreThreadPinner(background_cpus)
+        self._pin_store_threads()
         self._latest: dict[str, dict[str, PropertyValue]] = {}
         self._max_seq: dict[str, int] = {}
         self._classes = ClassIndex()
@@ -187,7 +194,20 @@ class DurableStore:
 
     # -- indexing -----------------------------------------------------------------
 
+    def _pin_store_threads(self) -> None:
+        if self._pinner is not None:
+            self._pinner.pin_new()
+
+    def background_stats(self) -> dict[str, Any]:
+        """The background CPU set (None: not pinned) and how many RocksDB threads are on
+        it (``background_cpus.py``)."""
+        cpus = self.background_cpus
+        return {"cpus": None if cpus is None else sorted(cpus),
+                "store_threads_pinned": 0 if self._pinner is None else len(self._pinner.pinned)}
+
     def _run_indexer(self) -> None:
+        if self.background_cpus is not None:  # the bulk loader's threads inherit this
+            pin_thread(0, self.background_cpus)
         while True:
             with self._lock:
                 while not self._pending and not self._stop:
@@ -213,6 +233,7 @@ class DurableStore:
                 batches = self._indexer.take(self._pending)
             if not batches:
                 return False
+            self._pin_store_threads()  # RocksDB may have started threads since the last
             self._indexer.index(batches)
             if self._commit is not None:
                 self._db.flush()  # the RDF store holds these on disk before the log lets go
