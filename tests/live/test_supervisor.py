@@ -156,7 +156,15 @@ def test_crashed_service_is_restarted_with_a_new_pid(tmp_path: Path):
         thread.join(timeout=20)
 
 
-def _launch(tmp_path: Path, compose):
+# Runs the rest of argv with SIGHUP at its default, as in a terminal: the suite itself may
+# run under nohup (SIGHUP ignored, inherited across exec), and a launcher that finds SIGHUP
+# ignored rightly keeps ignoring it.
+_HANGUP_AS_IN_A_TERMINAL = ("import os, signal, sys; signal.signal(signal.SIGHUP, "
+                            "signal.SIG_DFL); os.execv(sys.executable, [sys.executable, "
+                            "*sys.argv[1:]])")
+
+
+def _launch(tmp_path: Path, compose, *, hangup_as_in_a_terminal: bool = False):
     import subprocess
     import sys
 
@@ -165,8 +173,9 @@ def _launch(tmp_path: Path, compose):
     path = tmp_path / "compose.yml"
     path.write_text(yaml.safe_dump(compose))
     log = (tmp_path / "launcher.log").open("wb")
+    prefix = ["-c", _HANGUP_AS_IN_A_TERMINAL] if hangup_as_in_a_terminal else []
     proc = subprocess.Popen(
-        [sys.executable, "-m", "auvwm.cli", "team", "up", str(path), "--no-color",
+        [sys.executable, *prefix, "-m", "auvwm.cli", "team", "up", str(path), "--no-color",
          "--run-dir", str(tmp_path / "run")],
         stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     return proc, tmp_path / "launcher.log"
@@ -216,7 +225,8 @@ def test_closing_the_terminal_of_team_up_stops_the_team_instead_of_orphaning_it(
 
     sleeper = _py("print('ready', flush=True); import time; time.sleep(120)")
     proc, log = _launch(tmp_path, {"services": {"a": {"command": sleeper},
-                                                "b": {"command": sleeper}}})
+                                                "b": {"command": sleeper}}},
+                        hangup_as_in_a_terminal=True)
     pids: list[int] = []
     try:
         pids = _pids_once_both_ready(tmp_path, log)
