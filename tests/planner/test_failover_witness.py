@@ -16,9 +16,9 @@ from planner.failover import LeadershipAllocator
 from planner.leadership import claim_leadership, read_claims
 from tests.planner.conftest import add_vehicle
 from wm_client.api import PeerLiveness
-from wm_client.model import PropertyValue
 from wm_client.clock import ManualClock
 from wm_client.local import LocalClient
+from wm_client.model import PropertyValue
 from wm_server.service import WorldModelService
 from wm_server.store.memory import MemoryStore
 
