@@ -20,9 +20,18 @@ def result_line(result: Mapping[str, Any], exit_code: int) -> str:
             else ""
         head = f"mission NOT completed{when}"
     parts = [head]
-    targets = result.get("targets")
+    targets, counted = result.get("targets"), result.get("targets_counted")
     if isinstance(targets, int):
-        parts.append(f"{targets} targets")
+        # after the search vehicle's loss only the targets found by then count
+        fewer = isinstance(counted, int) and counted != targets
+        parts.append(f"{targets} targets" + (f" ({counted} counted for completion)"
+                                             if fewer else ""))
+    changes = result.get("leader_changes")
+    if isinstance(changes, list) and changes and isinstance(changes[-1], Mapping):
+        last = changes[-1]
+        if isinstance(last.get("t"), int | float):
+            parts.append(f"leader {last.get('vehicle')} from {last['t']:.0f} s (term "
+                         f"{last.get('term')})")
     counts = result.get("classified_counts")
     if isinstance(counts, Mapping) and counts:
         parts.append("classified at " + ", ".join(f"{v} {n}" for v, n in sorted(counts.items())))

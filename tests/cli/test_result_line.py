@@ -27,3 +27,13 @@ def test_an_unfinished_mission_says_so_and_when_it_ended():
 
 def test_fields_the_result_lacks_are_left_out():
     assert result_line({}, 3) == "team up: mission NOT completed; exit code 3"
+
+
+def test_a_lost_search_vehicle_shows_the_targets_counted_and_the_new_leader():
+    line = result_line({"completed": True, "completion_time_s": 1259.0, "targets": 20,
+                        "targets_counted": 7, "leader_changes": [
+                            {"t": 1210.974, "term": 1, "vehicle": "iauv1"}]}, 0)
+    assert line == ("team up: mission completed at 1259 s mission time (21.0 min); "
+                    "20 targets (7 counted for completion); leader iauv1 from 1211 s "
+                    "(term 1); exit code 0")
+    assert "counted" not in result_line({"targets": 10, "targets_counted": 10}, 0)
