@@ -135,6 +135,11 @@ class MissionMonitor:
             now_s = self.clock.now_s()
             for vehicle, at_s in self.failures.items():
                 if now_s >= at_s and vehicle not in self.observer.failed:
+                    # what the survivors hold now, not at the last poll: the completion
+                    # check that the loss triggers counts the targets they know of
+                    for other in self.islands:
+                        if other != vehicle and other not in self.observer.failed:
+                            self._poll(other)
                     self._drain()
                     self.observer.vehicle_failed(vehicle, at_s)
                     self.log("vehicle_lost", vehicle=vehicle, at_s=at_s)

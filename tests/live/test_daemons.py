@@ -170,12 +170,12 @@ def _classify(client, target: str, by: str, t_s: float) -> None:
     ])
 
 
-def _monitor(scenario, truth, clients, timeout_s, connect=None):
+def _monitor(scenario, truth, clients, timeout_s, connect=None, failures=None):
     log, _ = _log()
     islands = {v: f"tcp/127.0.0.1:{7000 + i}" for i, v in enumerate(clients)}
     return MissionMonitor(scenario, truth, islands, connect or clients.__getitem__,
                           MissionClock(time.time(), 1.0), threading.Event(), log,
-                          timeout_s=timeout_s, poll_s=0.01)
+                          timeout_s=timeout_s, poll_s=0.01, failures=failures)
 
 
 def test_monitor_sees_completion_and_summarises():
@@ -205,6 +205,22 @@ def test_monitor_sees_completion_and_summarises():
     assert summary["total_distance_m"] is None  # iauv1 never reported a distance
     assert summary["assignees"] == {"target/1": "iauv1"}
     assert summary["assignment_history"]["task/1"] == [(10.0, "iauv2"), (20.0, "iauv1")]
+
+
+def test_a_search_vehicle_lost_before_a_poll_leaves_the_targets_survivors_know_counted():
+    # Seen live (`team up --fail sauv1@900`): the loss came between two polls, the check
+    # it triggers counted only the targets the survivors held at the last poll, all of
+    # them classified, and the team was stopped with a target known but not inspected.
+    scenario, truth, clients = _team(2)
+    done, known = truth[0].entity, truth[1].entity
+    for vehicle in ("iauv1", "iauv2"):
+        _classify(clients[vehicle], done, "iauv1", 10.0)
+    clients["iauv2"].assert_values([NewValue(known, "type", "Target", 0.0),
+                                    NewValue(known, "targetPosition", (5.0, 5.0, 20.0), 0.0)])
+    summary = _monitor(scenario, truth, clients, timeout_s=0.5,
+                       failures={"sauv1": -1.0}).run()  # lost before the first poll
+    assert summary["targets_counted"] == 2
+    assert summary["completed"] is False, "complete with a known target uninspected"
 
 
 def test_monitor_times_out_when_a_vehicle_lacks_a_classification():
