@@ -13,11 +13,12 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from auvwm.live.argv import option
+from auvwm.live.compose import ComposeError, ComposeProject
 from auvwm.live.localize import LocalPlan
 from auvwm.live.project import default_run_dir, project_name
 from wm_client.clock import MissionClock
@@ -244,25 +245,49 @@ def _checked_scenario(name_or_path: str) -> str:
     return name_or_path if is_scenario_name(name_or_path) else str(Path(name_or_path).resolve())
 
 
-def services_of_vehicle(plan: LocalPlan, vehicle: str) -> tuple[str, ...]:
-    """Every service of a LocalPlan that runs on ``vehicle`` (its ``--vehicle``). A
-    dashboard watching the vehicle is the operator's, not the vehicle's: it stays up."""
+def services_of_vehicle(commands: Mapping[str, Sequence[str]],
+                        vehicle: str) -> tuple[str, ...]:
+    """Every service (of ``commands``: name -> command line) that runs on ``vehicle`` (its
+    ``--vehicle``). A dashboard watching the vehicle is the operator's, not the vehicle's:
+    it stays up."""
     from auvwm.live.plan_extras import DASHBOARD_PREFIX
 
-    return tuple(sorted(name for name, svc in plan.services.items()
-                        if option(svc.argv, "--vehicle") == vehicle
+    return tuple(sorted(name for name, argv in commands.items()
+                        if option(argv, "--vehicle") == vehicle
                         and not name.startswith(DASHBOARD_PREFIX)))
 
 
-def _schedule_failures(supervisor: Any, plan: LocalPlan, failures: list[str]) -> None:
+def _failure_targets(commands: Mapping[str, Sequence[str]],
+                     failures: list[str]) -> list[tuple[float, str, tuple[str, ...]]]:
+    """(mission time, vehicle, its services) of each ``--fail``; ValueError if a failure
+    names a vehicle no service runs on."""
     from mission.faults import fault_plan
 
+    targets = []
     for failure in fault_plan(failures).failures:
-        services = services_of_vehicle(plan, failure.vehicle)
+        services = services_of_vehicle(commands, failure.vehicle)
         if not services:
             raise ValueError(f"--fail {failure.vehicle}@{failure.at_s:g}: no service of the "
                              f"compose file runs on vehicle {failure.vehicle!r}")
-        supervisor.fail_at(failure.at_s, failure.vehicle, services)
+        targets.append((failure.at_s, failure.vehicle, services))
+    return targets
+
+
+def _schedule_failures(supervisor: Any, plan: LocalPlan, failures: list[str]) -> None:
+    commands = {name: svc.argv for name, svc in plan.services.items()}
+    for at_s, vehicle, services in _failure_targets(commands, failures):
+        supervisor.fail_at(at_s, vehicle, services)
+
+
+def _exit_service(args: argparse.Namespace, project: ComposeProject) -> str | None:
+    """The service whose exit ends the team; ValueError if its profile is not active."""
+    extension = project.extensions.get("x-auvwm") or {}
+    exit_from = args.exit_code_from or extension.get("exit-code-from")
+    if exit_from in project.inactive:
+        raise ValueError(f"the team ends with service {exit_from!r} (exit-code-from), "
+                         "which is in a profile that is not active: activate it with "
+                         "--profile, or choose another --exit-code-from")
+    return None if exit_from is None else str(exit_from)
 
 
 def _result_path(plan: LocalPlan, service: str | None, container_path: str | None) -> Path | None:
@@ -287,10 +312,15 @@ def _up(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"auvwm team up: {exc}", file=sys.stderr)
         return 2
+    try:  # before anything is created: a refused `team up` leaves no run dir behind
+        _check_up(args, compose)
+    except (ValueError, ComposeError) as exc:
+        print(f"auvwm team up: {exc}", file=sys.stderr)
+        return 2
     if args.detach:
         from auvwm.live.detach import detach
 
-        return detach(args, compose, run_dir, check=lambda: _check_up(args, compose))
+        return detach(args, compose, run_dir)
     lock = RunDirLock(run_dir)
     try:
         lock.acquire(project)
@@ -308,11 +338,15 @@ def _up(args: argparse.Namespace) -> int:
 
 
 def _check_up(args: argparse.Namespace, compose: Path) -> None:
-    """Raise ValueError/ComposeError if ``team up`` with these flags could not start."""
+    """Raise ValueError/ComposeError if ``team up`` with these flags could not start.
+    It only reads, so a refusal leaves nothing behind (no run dir, no lock)."""
     from auvwm.live.compose import load_compose
 
     env = {**os.environ, **overrides_env(args, time.time())}
-    load_compose(compose, env, tuple(args.profile))
+    project = load_compose(compose, env, tuple(args.profile))
+    _exit_service(args, project)
+    commands = {name: spec.command for name, spec in project.services.items()}
+    _failure_targets(commands, getattr(args, "fail", None) or [])
 
 
 def _up_locked(args: argparse.Namespace, compose: Path, project_name: str,
@@ -344,11 +378,7 @@ def _up_locked(args: argparse.Namespace, compose: Path, project_name: str,
         dashboards: dict[str, str] = {}
         if args.dashboard:
             plan, dashboards = with_dashboards(plan)
-        exit_from = args.exit_code_from or extension.get("exit-code-from")
-        if exit_from in project.inactive:
-            raise ValueError(f"the team ends with service {exit_from!r} (exit-code-from), "
-                             "which is in a profile that is not active: activate it with "
-                             "--profile, or choose another --exit-code-from")
+        exit_from = _exit_service(args, project)
         result = _result_path(plan, exit_from, extension.get("result-file"))
         if result is not None and result.exists():
             result.unlink()

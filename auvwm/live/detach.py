@@ -1,6 +1,6 @@
-# Rule: `team up --detach` checks everything a launch needs in the foreground (so errors
-# reach the user's terminal), then starts the real launcher as a background process in its
-# own session and returns once every service has started, or says why not.
+# Rule: `team up --detach` has checked everything a launch needs in the foreground (so
+# errors reach the user's terminal), then starts the real launcher as a background process
+# in its own session and returns once every service has started, or says why not.
 """Starting a team's launcher in the background and waiting for it to be up."""
 
 from __future__ import annotations
@@ -10,11 +10,9 @@ import json
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from auvwm.live.compose import ComposeError
 from auvwm.live.run_lock import holder_text, read_holder, team_running
 from auvwm.live.state import read_state
 from auvwm.live.team_admin import leftovers_refusal
@@ -48,20 +46,15 @@ def _started(state: dict[str, Any] | None, pid: int) -> bool:
     return bool(services) and all(s.get("state") != "waiting" for s in services.values())
 
 
-def detach(args: argparse.Namespace, compose: Path, run_dir: Path,
-           check: Callable[[], None]) -> int:
-    """Run ``team up`` in the background; 0 once every service started."""
+def detach(args: argparse.Namespace, compose: Path, run_dir: Path) -> int:
+    """Run ``team up`` (its flags already checked) in the background; 0 once every
+    service started."""
     if team_running(run_dir):
         print(f"auvwm team up: {holder_text(read_holder(run_dir), run_dir)}", file=sys.stderr)
         return 2
     refusal = leftovers_refusal(run_dir)  # before the state file that records them goes
     if refusal:
         print(f"auvwm team up: {refusal}", file=sys.stderr)
-        return 2
-    try:
-        check()
-    except (ValueError, ComposeError) as exc:
-        print(f"auvwm team up: {exc}", file=sys.stderr)
         return 2
     run_dir.mkdir(parents=True, exist_ok=True)
     launch = run_dir / LAUNCH_FILE

@@ -214,7 +214,7 @@ def test_a_team_ending_with_an_inactive_service_is_refused(tmp_path, capsys):
     assert main(["team", "up", str(compose), "--run-dir", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err
     assert "'monitor' (exit-code-from), which is in a profile that is not active" in err
-    assert not team_running(tmp_path / "run")
+    assert not (tmp_path / "run").exists()  # refused before the run dir was made
 
 
 SERVER_COMPOSE = """
@@ -258,3 +258,32 @@ def test_up_with_dashboards_prints_urls_that_serve_each_server(tmp_path):
         assert f"dashboard sauv1: {url}" in _team("status", *where).stdout
     finally:
         _team("down", *where)
+
+
+
+def test_a_refused_up_leaves_no_run_dir_behind(tmp_path, compose):
+    # `team up README.md` (not a compose file) was refused only after it had created
+    # /tmp/auvwm-<uid>/<folder>/team.lock. Every refusal must come before anything exists.
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {"TMPDIR": str(tmp)}
+    inactive_end = tmp_path / "ends" / "compose.yml"
+    inactive_end.parent.mkdir()
+    inactive_end.write_text("x-auvwm: {exit-code-from: monitor}\nservices:\n"
+                            "  a: {command: [python, -c, pass]}\n"
+                            "  monitor: {command: [python, -c, pass], profiles: [never]}\n")
+    attempts = [
+        (str(ROOT / "README.md"),),
+        (str(ROOT / "README.md"), "--detach"),
+        (str(tmp_path / "missing.yml"),),
+        (str(compose), "--scenario", "nosuch"),
+        (str(compose), "--fail", "nobody@10"),
+        (str(compose), "--fail", "nobody@10", "--detach"),
+        (str(inactive_end),),
+        (str(inactive_end), "--detach"),
+    ]
+    for argv in attempts:
+        done = _team("up", *argv, env=env)
+        assert done.returncode == 2, (argv, done.stdout, done.stderr)
+        assert "auvwm team up:" in done.stderr, (argv, done.stderr)
+        assert list(tmp.iterdir()) == [], (argv, sorted(map(str, tmp.rglob("*"))))
