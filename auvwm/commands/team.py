@@ -146,16 +146,22 @@ def _admin(args: argparse.Namespace) -> int:
 
     action = args.team_command
     try:
-        _, run_dir = _run_dir(args, _find_compose(args.compose_file))
+        name, run_dir = _run_dir(args, _find_compose(args.compose_file))
+        project = None if args.run_dir else name  # --run-dir: the name played no part
         if action == "down":
             return team_admin.down(run_dir, timeout_s=args.timeout_s,
-                                   remove_volumes=args.volumes, out=sys.stdout)
+                                   remove_volumes=args.volumes, out=sys.stdout,
+                                   project=project)
         if action == "logs":
             return team_admin.logs(run_dir, args.service, follow=args.follow, tail=args.tail,
-                                   out=sys.stdout)
+                                   out=sys.stdout, project=project)
         if action == "restart":
             return team_admin.restart(run_dir, args.service, timeout_s=args.timeout_s,
-                                      out=sys.stdout)
+                                      out=sys.stdout, project=project)
+        if not team_admin.has_run(run_dir):
+            print(f"auvwm team status: no team state: "
+                  f"{team_admin.absent_text(project, run_dir)}", file=sys.stderr)
+            return 2
         try:
             report = collect(run_dir, args.timeout_s)
         except (OSError, ValueError) as exc:

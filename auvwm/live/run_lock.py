@@ -98,3 +98,13 @@ def team_running(run_dir: Path) -> bool:
             return True
         fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
         return False
+
+
+def running_projects(root: Path) -> list[str]:
+    """The names of the run dirs directly under ``root`` (the default run dirs' parent)
+    whose launcher holds the lock now."""
+    try:
+        entries = sorted(root.iterdir())
+    except OSError:
+        return []
+    return [entry.name for entry in entries if entry.is_dir() and team_running(entry)]

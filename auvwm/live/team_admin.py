@@ -17,8 +17,10 @@ from typing import IO, Any
 from auvwm.live import control
 from auvwm.live.logs import service_log_path
 from auvwm.live.processes import runs_argv, stop_groups
-from auvwm.live.run_lock import read_holder, team_running
+from auvwm.live.project import default_run_dir
+from auvwm.live.run_lock import read_holder, running_projects, team_running
 from auvwm.live.state import read_state
+from auvwm.live.team_address import no_team_text
 
 STATE_FILE = "team.json"
 LOG_DIR = "logs"
@@ -26,6 +28,20 @@ LOG_DIR = "logs"
 
 class AdminError(RuntimeError):
     """A team command that cannot be carried out; the message says why."""
+
+
+def has_run(run_dir: Path) -> bool:
+    """True if a team was ever launched in ``run_dir`` (its state file or lock is there)."""
+    return (run_dir / STATE_FILE).exists() or team_running(run_dir)
+
+
+def absent_text(project: str | None, run_dir: Path) -> str:
+    """Why nothing was found: no team ``project`` in ``run_dir``, and the teams that do run
+    (looked up beside it when it is the project's default run dir)."""
+    running: list[str] = []
+    if project is not None and default_run_dir(project).resolve() == run_dir.resolve():
+        running = running_projects(run_dir.resolve().parent)
+    return no_team_text(project, run_dir, running)
 
 
 def _state(run_dir: Path) -> dict[str, Any]:
@@ -62,8 +78,15 @@ def leftovers_refusal(run_dir: Path) -> str | None:
 # ----------------------------------------------------------------------------- down
 
 
-def down(run_dir: Path, *, timeout_s: float, remove_volumes: bool, out: IO[str]) -> int:
-    """Stop the team of ``run_dir`` (launcher first, then any orphaned service)."""
+def down(run_dir: Path, *, timeout_s: float, remove_volumes: bool, out: IO[str],
+         project: str | None = None) -> int:
+    """Stop the team of ``run_dir`` (launcher first, then any orphaned service). With
+    nothing to stop it says so and returns 0, as ``docker compose down`` does; it never
+    claims to have stopped a team that was not running (``project``: the name asked for)."""
+    if not has_run(run_dir):
+        print(f"{absent_text(project, run_dir)}: nothing stopped", file=out)
+        return 0
+    stopped = False
     if team_running(run_dir):
         pid = int(read_holder(run_dir).get("pid") or _state(run_dir).get("launcher_pid") or 0)
         if pid <= 0:
@@ -78,17 +101,22 @@ def down(run_dir: Path, *, timeout_s: float, remove_volumes: bool, out: IO[str])
             print(f"the launcher did not stop in {timeout_s:g} s: killing it", file=out)
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
-    elif not (run_dir / STATE_FILE).exists():
-        print(f"no team in {run_dir}", file=out)
+        stopped = True
     orphans = _our_pids(_state(run_dir))
     if orphans:
         print(f"stopping {len(orphans)} process(es) left by a launcher that died: "
               f"{', '.join(map(str, orphans))}", file=out)
         stop_groups(orphans, grace_s=10.0)
+        stopped = True
     if remove_volumes:
         shutil.rmtree(run_dir / "volumes", ignore_errors=True)
         print(f"removed the volumes in {run_dir / 'volumes'}", file=out)
-    print("team is down", file=out)
+    if stopped:
+        print("team is down", file=out)
+    else:
+        name = _state(run_dir).get("project") or project
+        named = f"team {name!r}" if name else "the team"
+        print(f"{named} was not running in {run_dir}: nothing stopped", file=out)
     return 0
 
 
@@ -100,9 +128,12 @@ def _services(run_dir: Path) -> list[str]:
 
 
 def logs(run_dir: Path, service: str | None, *, follow: bool, tail: int | None,
-         out: IO[str], poll_s: float = 0.2) -> int:
-    """Print a service's log (or every service's); with ``follow``, until the team stops."""
+         out: IO[str], poll_s: float = 0.2, project: str | None = None) -> int:
+    """Print a service's log (or every service's); with ``follow``, until the team stops.
+    AdminError if no team (``project``: the name asked for) ever ran in ``run_dir``."""
     log_dir = run_dir / LOG_DIR
+    if not has_run(run_dir) and not log_dir.exists():
+        raise AdminError(absent_text(project, run_dir))
     path = service_log_path(log_dir, service)
     known = _services(run_dir)
     if service is not None and service not in known and not path.exists():
@@ -146,8 +177,11 @@ def logs(run_dir: Path, service: str | None, *, follow: bool, tail: int | None,
 # ----------------------------------------------------------------------------- restart
 
 
-def restart(run_dir: Path, service: str, *, timeout_s: float, out: IO[str]) -> int:
+def restart(run_dir: Path, service: str, *, timeout_s: float, out: IO[str],
+            project: str | None = None) -> int:
     """Ask the running launcher to restart ``service``; prints its new pid."""
+    if not has_run(run_dir):
+        raise AdminError(absent_text(project, run_dir))
     if not team_running(run_dir):
         raise AdminError(f"no team is running in {run_dir}")
     known = _services(run_dir)

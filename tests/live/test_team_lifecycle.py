@@ -144,6 +144,9 @@ def test_detach_status_logs_restart_down(tmp_path, compose):
 
         down = _team("down", *where)
         assert down.returncode == 0 and "team is down" in down.stdout
+        again = _team("down", *where)  # nothing runs now: it must not claim to stop it
+        assert again.returncode == 0 and "team is down" not in again.stdout, again.stdout
+        assert f"was not running in {where[1]}: nothing stopped" in again.stdout, again.stdout
         out, _ = follower.communicate(timeout=30)  # --follow ends when the team stops
         assert follower.returncode == 0
         assert out.count("worker | worker up") == 2  # the first run and the restart
@@ -259,6 +262,28 @@ def test_up_with_dashboards_prints_urls_that_serve_each_server(tmp_path):
     finally:
         _team("down", *where)
 
+
+def test_down_status_logs_of_a_team_that_does_not_exist_say_so(tmp_path):
+    # `team down -p NOSUCH` printed "team is down" (exit 0): the user believed they had
+    # stopped their team. Like `docker compose down` on nothing it exits 0, but it must
+    # say that nothing of that name ran, and where it looked.
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {"TMPDIR": str(tmp)}
+    run_dir = tmp / f"auvwm-{os.getuid()}" / "nosuch"
+    down = _team("down", "-p", "nosuch", env=env)
+    assert down.returncode == 0, down.stderr
+    said = down.stdout + down.stderr
+    assert "team is down" not in said, said
+    assert "no team 'nosuch'" in said and str(run_dir) in said and "nothing" in said, said
+    for argv in (("status",), ("logs",), ("logs", "worker"), ("logs", "--follow"),
+                 ("restart", "worker")):
+        done = _team(*argv, "-p", "nosuch", env=env)
+        assert done.returncode == 2, (argv, done.stdout)
+        assert "no team 'nosuch'" in done.stderr and str(run_dir) in done.stderr, \
+            (argv, done.stderr)
+        assert "Errno" not in done.stderr, (argv, done.stderr)
+    assert not run_dir.exists()  # looking created nothing
 
 
 def test_a_refused_up_leaves_no_run_dir_behind(tmp_path, compose):
