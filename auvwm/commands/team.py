@@ -326,7 +326,7 @@ def _up(args: argparse.Namespace) -> int:
     if args.detach:
         from auvwm.live.detach import detach
 
-        return detach(args, compose, run_dir)
+        return detach(args, compose, run_dir, project=project)
     lock = RunDirLock(run_dir)
     try:
         lock.acquire(project)

@@ -15,6 +15,7 @@ from typing import Any
 
 from auvwm.live.run_lock import holder_text, read_holder, team_running
 from auvwm.live.state import read_state
+from auvwm.live.team_address import follow_up
 from auvwm.live.team_admin import leftovers_refusal
 
 LAUNCH_FILE = "launch.json"
@@ -46,9 +47,9 @@ def _started(state: dict[str, Any] | None, pid: int) -> bool:
     return bool(services) and all(s.get("state") != "waiting" for s in services.values())
 
 
-def detach(args: argparse.Namespace, compose: Path, run_dir: Path) -> int:
+def detach(args: argparse.Namespace, compose: Path, run_dir: Path, *, project: str) -> int:
     """Run ``team up`` (its flags already checked) in the background; 0 once every
-    service started."""
+    service started. The commands it prints reach this team (``project`` in ``run_dir``)."""
     if team_running(run_dir):
         print(f"auvwm team up: {holder_text(read_holder(run_dir), run_dir)}", file=sys.stderr)
         return 2
@@ -67,16 +68,16 @@ def detach(args: argparse.Namespace, compose: Path, run_dir: Path) -> int:
             stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
             start_new_session=True)
     try:
-        return _wait_until_started(args, proc, run_dir, log_path)
+        return _wait_until_started(args, proc, run_dir, log_path, project)
     except KeyboardInterrupt:  # the launcher is in its own session: it carries on
         print(f"\nauvwm team up: interrupted while waiting; the team keeps starting in the "
               f"background (launcher pid {proc.pid}); stop it with "
-              f"`auvwm team down --run-dir {run_dir}`", file=sys.stderr)
+              f"`{follow_up('down', project, run_dir)}`", file=sys.stderr)
         return 130
 
 
 def _wait_until_started(args: argparse.Namespace, proc: subprocess.Popen[bytes],
-                        run_dir: Path, log_path: Path) -> int:
+                        run_dir: Path, log_path: Path, project: str) -> int:
     deadline = time.monotonic() + args.wait_timeout_s
     state: dict[str, Any] | None = None
     while True:
@@ -93,7 +94,8 @@ def _wait_until_started(args: argparse.Namespace, proc: subprocess.Popen[bytes],
             break
         if time.monotonic() > deadline:
             print(f"auvwm team up: not every service started within {args.wait_timeout_s:g} s; "
-                  f"the launcher (pid {proc.pid}) keeps trying: see `auvwm team status`",
+                  f"the launcher (pid {proc.pid}) keeps trying: see "
+                  f"`{follow_up('status', project, run_dir)}`",
                   file=sys.stderr)
             return 1
         time.sleep(0.1)
@@ -104,5 +106,7 @@ def _wait_until_started(args: argparse.Namespace, proc: subprocess.Popen[bytes],
         print(f"  {name:<18} {svc.get('state')}")
     for vehicle, url in (state.get("dashboards") or {}).items():
         print(f"dashboard of {vehicle}: {url}")
-    print("`auvwm team status`, `auvwm team logs [SERVICE] --follow`, `auvwm team down`")
+    print(f"`{follow_up('status', project, run_dir)}`, "
+          f"`{follow_up('logs', project, run_dir, ('[SERVICE]', '--follow'))}`, "
+          f"`{follow_up('down', project, run_dir)}`")
     return 0

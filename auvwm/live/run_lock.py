@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 from typing import IO, Any
 
+from auvwm.live.team_address import follow_up
+
 LOCK_FILE = "team.lock"
 LOCK_ATTEMPTS = 5
 
@@ -33,7 +35,9 @@ def holder_text(info: dict[str, Any], run_dir: Path) -> str:
         details.append(f"up since {started}")
     if details:
         parts.append(f" ({', '.join(details)})")
-    parts.append("; stop it with `auvwm team down`, or start another team with its own "
+    project = info.get("project")
+    down = follow_up("down", project if isinstance(project, str) else None, run_dir)
+    parts.append(f"; stop it with `{down}`, or start another team with its own "
                  "--project-name or --run-dir")
     return "".join(parts)
 

@@ -20,7 +20,7 @@ from auvwm.live.processes import runs_argv, stop_groups
 from auvwm.live.project import default_run_dir
 from auvwm.live.run_lock import read_holder, running_projects, team_running
 from auvwm.live.state import read_state
-from auvwm.live.team_address import no_team_text
+from auvwm.live.team_address import follow_up, no_team_text
 
 STATE_FILE = "team.json"
 LOG_DIR = "logs"
@@ -60,19 +60,17 @@ def _our_pids(state: dict[str, Any]) -> list[int]:
     return pids
 
 
-def leftover_pids(run_dir: Path) -> list[int]:
-    """Service processes recorded in ``run_dir``'s state file that still run their argv."""
-    return _our_pids(_state(run_dir))
-
-
 def leftovers_refusal(run_dir: Path) -> str | None:
     """Why ``team up`` must not start in ``run_dir`` (processes of an earlier team whose
     launcher died still run there), or None."""
-    leftovers = leftover_pids(run_dir)
+    state = _state(run_dir)
+    leftovers = _our_pids(state)
     if not leftovers:
         return None
+    project = state.get("project")
+    down = follow_up("down", project if isinstance(project, str) else None, run_dir)
     return (f"processes of an earlier team in {run_dir} still run "
-            f"(pids {', '.join(map(str, leftovers))}); stop them with `auvwm team down`")
+            f"(pids {', '.join(map(str, leftovers))}); stop them with `{down}`")
 
 
 # ----------------------------------------------------------------------------- down

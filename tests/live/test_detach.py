@@ -39,7 +39,7 @@ def test_ctrl_c_while_waiting_says_the_team_keeps_starting_and_how_to_stop_it(
     args = argparse.Namespace(wait_timeout_s=60.0, log=None, scenario=None)
     run_dir = tmp_path / "run"
     try:
-        code = detach_module.detach(args, tmp_path / "compose.yml", run_dir)
+        code = detach_module.detach(args, tmp_path / "compose.yml", run_dir, project="t2")
     except KeyboardInterrupt:
         pytest.fail("Ctrl-C escaped `team up --detach` without a word about the team")
     err = capsys.readouterr().err

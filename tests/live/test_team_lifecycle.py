@@ -91,7 +91,7 @@ def test_second_up_on_a_running_run_dir_is_refused_and_touches_nothing(tmp_path,
         assert second.returncode == 2
         assert f"a team is already running in {run_dir}" in second.stderr
         assert f"launcher pid {first.pid}" in second.stderr
-        assert "auvwm team down" in second.stderr
+        assert f"`auvwm team down --run-dir {run_dir}`" in second.stderr  # reaches it
         assert marker.read_text() == "mine"  # the running team's volume was not emptied
         assert _service(_status("--run-dir", str(run_dir)), "worker")["state"] == "running"
         down = _team("down", "--run-dir", str(run_dir))
@@ -173,6 +173,7 @@ def test_status_and_down_after_the_launcher_is_killed(tmp_path, compose):
         assert _service(status, "worker")["state"] == "orphaned"
         again = _team("up", str(compose), *where)
         assert again.returncode == 2 and "still run" in again.stderr
+        assert f"`auvwm team down --run-dir {where[1]}`" in again.stderr
         # --detach too: it used to delete the state file that records the orphans first,
         # so a second team started over the first one's processes and volumes
         again = _team("up", str(compose), "-d", *where)
@@ -261,6 +262,43 @@ def test_up_with_dashboards_prints_urls_that_serve_each_server(tmp_path):
         assert f"dashboard sauv1: {url}" in _team("status", *where).stdout
     finally:
         _team("down", *where)
+
+
+def _printed_commands(stdout: str, action: str) -> list[list[str]]:
+    """Every ``auvwm team ACTION ...`` command a launcher printed, as argv after ``team``."""
+    import shlex
+
+    found = re.findall(rf"auvwm team {action}\b[^`\n]*", stdout)
+    return [shlex.split(text)[2:] for text in found]
+
+
+def test_detach_prints_follow_ups_that_reach_the_same_team(tmp_path, compose):
+    # A user copies the commands `team up --detach -p t2` printed. They used to lack
+    # `-p t2`, so `team status` showed the default project (`deploy`) "not running" while
+    # t2 ran, and `team down` would have stopped nothing. The folder-named project (no -p,
+    # the compose file not the default one) is the same trap.
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {"TMPDIR": str(tmp)}
+    for given, project in ((("-p", "t2"), "t2"), ((), "tiny")):
+        up = _team("up", str(compose), "--detach", *given, env=env)
+        try:
+            assert up.returncode == 0, up.stderr
+            statuses = _printed_commands(up.stdout, "status")
+            downs = _printed_commands(up.stdout, "down")
+            assert statuses and downs, up.stdout
+            assert _printed_commands(up.stdout, "logs"), up.stdout
+            for argv in statuses:  # run from the source tree, whose default project differs
+                done = _team(*argv, "--json", env=env)
+                assert done.returncode == 0, (argv, done.stderr)
+                status = json.loads(done.stdout)
+                assert status["state"]["project"] == project, (argv, up.stdout)
+                assert status["launcher_running"] is True, argv
+            down = _team(*downs[0], env=env)
+            assert down.returncode == 0 and "team is down" in down.stdout, down.stdout
+            assert _status("-p", project, env=env)["launcher_running"] is False
+        finally:
+            _team("down", "-p", project, env=env)
 
 
 def test_down_status_logs_of_a_team_that_does_not_exist_say_so(tmp_path):
