@@ -123,6 +123,25 @@ def prepare_output_dir(text: str | Path) -> Path:
     return path
 
 
+def check_empty_dir(text: str | Path, hint: str) -> Path:
+    """A folder a command will fill from scratch: missing (it is created later) or empty, so
+    nothing in it is overwritten or mixed with the new files. Writes nothing; ValueError
+    says why, ending in ``hint`` (what to do instead)."""
+    path = Path(text)
+    if not path.exists() and not path.is_symlink():
+        return path
+    if not path.is_dir():
+        raise ValueError(f"{str(text)!r} is not a directory ({hint})")
+    try:
+        empty = next(path.iterdir(), None) is None
+    except OSError as exc:
+        raise ValueError(f"cannot read the folder {str(text)!r}: "
+                         f"{exc.strerror or exc}") from None
+    if not empty:
+        raise ValueError(f"{str(text)!r} is not empty ({hint})")
+    return path
+
+
 def background_cpus(text: str) -> frozenset[int] | None:
     """``auto``, ``all`` or a CPU list (``1,3-5``) as the server's background CPU set
     (None: no pinning); see ``wm_server/store/background_cpus.py``."""

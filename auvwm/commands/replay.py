@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from wm_server.arg_types import vehicle_id
+from wm_server.arg_types import check_empty_dir, vehicle_id
 
 COMMAND = "replay"
 HELP = ("Rebuild a vehicle's world model at a mission time from a mission log (`auvwm mission "
@@ -36,8 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--at", type=_time, default=math.inf, metavar="T",
                         help="mission time in seconds (default: the end of the log)")
     parser.add_argument("--data-dir", default=None, metavar="DIR",
-                        help="rebuild into a durable store in this (new) directory instead of "
-                             "memory")
+                        help="rebuild into a durable store in this new (missing or empty) "
+                             "directory instead of memory")
     parser.add_argument("--json", action="store_true", help="print the state as JSON")
     parser.add_argument("--plot", default=None, metavar="FILE",
                         help="also draw what the vehicle believes at T (tracks, targets, "
@@ -48,10 +48,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Rebuild and print; 2 on a bad log or vehicle."""
+    """Rebuild and print; 2 on a bad log, vehicle or output path."""
     from mission.log import MissionLogError, replay_into, store_snapshot
     from wm_server.store import open_store
 
+    if args.data_dir:  # checked before the store writes anything into it
+        try:
+            check_empty_dir(args.data_dir, "give a new or empty directory")
+        except ValueError as exc:
+            print(f"auvwm replay: error: --data-dir: {exc}", file=sys.stderr)
+            return 2
     if args.plot is not None:
         from mission.plots import check_plot_path
 

@@ -153,3 +153,53 @@ def test_an_unusable_path_in_a_real_process_has_no_traceback(blocker: Path) -> N
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines() == [
         f"auvwm team: error: cannot use {blocker / 'run'}: Not a directory"]
+
+
+@pytest.fixture(scope="module")
+def mission_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real two-target mission log (what `auvwm mission --log` writes)."""
+    log = tmp_path_factory.mktemp("log") / "log"
+    assert main(["mission", "--targets", "2", "--json", "--log", str(log)]) == 0
+    return log
+
+
+def _listing(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def test_replay_refuses_a_data_dir_that_is_not_empty_before_writing_anything(
+        mission_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the new user's mistake: the log directory itself as the "(new) directory"
+    capsys.readouterr()
+    before = _listing(mission_log)
+    code = _code(["replay", str(mission_log), "--vehicle", "iauv1", "--data-dir",
+                  str(mission_log)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "Traceback" not in err
+    assert err.strip().splitlines() == [
+        f"auvwm replay: error: --data-dir: {str(mission_log)!r} is not empty "
+        "(give a new or empty directory)"]
+    assert _listing(mission_log) == before  # no rdf/ or wal/ written into the log
+
+
+def test_replay_refuses_a_data_dir_that_is_a_file(
+        mission_log: Path, blocker: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    capsys.readouterr()
+    _fails_in_one_line(["replay", str(mission_log), "--vehicle", "iauv1", "--data-dir",
+                        str(blocker)], capsys,
+                       f"--data-dir: {str(blocker)!r} is not a directory")
+    assert blocker.read_text() == "not a folder\n"
+
+
+@pytest.mark.parametrize("make", [False, True], ids=["missing", "empty"])
+def test_replay_accepts_a_missing_or_empty_data_dir(
+        mission_log: Path, tmp_path: Path, make: bool,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    store = tmp_path / "store"
+    if make:
+        store.mkdir()
+    assert main(["replay", str(mission_log), "--vehicle", "iauv1", "--json",
+                 "--data-dir", str(store)]) == 0
+    assert json.loads(capsys.readouterr().out)["values"] > 0
+    assert any(store.iterdir())  # the durable store went there
