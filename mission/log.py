@@ -76,9 +76,13 @@ class LogRecord:
 
 def write_log(directory: str | Path, result: dict[str, Any],
               receipts: Iterable[Receipt]) -> Path:
-    """Write the result and every receipt under ``directory`` (created); return it."""
+    """Write the result and every receipt under ``directory`` (created); return it. An
+    earlier log there is replaced whole: a live log's ``values-*.jsonl`` are removed, or
+    replay would mix that mission's values with this one's."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
+    for old in out.glob(LIVE_VALUES_GLOB):
+        old.unlink()
     (out / RESULT_FILE).write_text(json.dumps(result, indent=2, sort_keys=True) + "\n",
                                    encoding="utf-8")
     with (out / VALUES_FILE).open("w", encoding="utf-8") as fh:

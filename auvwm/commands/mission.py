@@ -8,9 +8,15 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
-from wm_server.arg_types import positive_int, prepare_output_dir, seed_int
+from wm_server.arg_types import (
+    check_empty_dir,
+    positive_int,
+    prepare_output_dir,
+    seed_int,
+)
 from wm_server.link.flags import packet_error_rate_arg
 
 COMMAND = "mission"
@@ -41,7 +47,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              ".png, .svg or .pdf file")
     parser.add_argument("--log", default=None, metavar="DIR",
                         help="write the mission log (every value and when it reached each "
-                             "vehicle) for `auvwm replay`")
+                             "vehicle) for `auvwm replay` into DIR, which must be new or empty "
+                             "unless --force")
+    parser.add_argument("--force", action="store_true",
+                        help="with --log: replace a log (or anything else) already in DIR")
     parser.add_argument("--fail", action="append", default=[], metavar="VEHICLE@T",
                         help="VEHICLE and everything on it stops for good at mission time T "
                              "seconds (repeatable), e.g. --fail sauv1@900")
@@ -59,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
     # every output is checked before the simulation, not after it
     for option, value, check in (("--plot", args.plot, _check_plot),
-                                 ("--log", args.log, prepare_output_dir)):
+                                 ("--log", args.log, _log_dir_check(args.force))):
         if value is None:
             continue
         try:
@@ -98,6 +107,17 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_summary(result.summary, wall_s, args)
     return 0 if result.completed else 1
+
+
+def _log_dir_check(force: bool) -> Callable[[str], object]:
+    """``--log``: refuse a directory that already holds something (an earlier log is
+    not overwritten by accident) unless ``--force``, then create it."""
+    def check(path: str) -> object:
+        if not force:
+            check_empty_dir(path, "pass --force to overwrite it")
+        return prepare_output_dir(path)
+
+    return check
 
 
 def _check_plot(path: str) -> object:

@@ -203,3 +203,48 @@ def test_replay_accepts_a_missing_or_empty_data_dir(
                  "--data-dir", str(store)]) == 0
     assert json.loads(capsys.readouterr().out)["values"] > 0
     assert any(store.iterdir())  # the durable store went there
+
+
+def _old_log(folder: Path) -> dict[str, str]:
+    """An earlier mission's log in ``folder`` (a live one: one values file per vehicle)."""
+    folder.mkdir()
+    files = {"mission.json": '{"scenario": "paper", "seed": 99}\n',
+             "values-iauv1.jsonl": "earlier mission\n"}
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    return files
+
+
+def test_mission_refuses_a_log_dir_that_holds_a_log_before_the_mission_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], no_simulation: None) -> None:
+    log = tmp_path / "run1"
+    files = _old_log(log)
+    code = _code(["mission", "--targets", "2", "--log", str(log)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "Traceback" not in err
+    assert err.strip().splitlines() == [
+        f"auvwm mission: error: --log: {str(log)!r} is not empty (pass --force to "
+        "overwrite it)"]
+    assert {p.name: p.read_text() for p in log.iterdir()} == files  # left as it was
+
+
+def test_mission_log_force_replaces_the_earlier_log(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run1"
+    _old_log(log)
+    assert main(["mission", "--targets", "2", "--seed", "3", "--json", "--log", str(log),
+                 "--force"]) == 0
+    capsys.readouterr()
+    # the whole earlier log is gone: replay must not mix its values with the new ones
+    assert sorted(p.name for p in log.iterdir()) == ["mission.json", "values.jsonl"]
+    assert json.loads((log / "mission.json").read_text())["seed"] == 3
+
+
+def test_mission_log_may_be_an_empty_existing_dir(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "empty"
+    log.mkdir()
+    assert main(["mission", "--targets", "2", "--json", "--log", str(log)]) == 0
+    capsys.readouterr()
+    assert (log / "values.jsonl").stat().st_size > 0
