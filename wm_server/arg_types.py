@@ -1,7 +1,8 @@
 # Rule: one argparse type per kind of value, shared by every command (the server's options
 # here in wm_server, the rest in auvwm), so the same idea has the same range and the same
 # error message everywhere. A bad value is an argparse error: one usage line, exit 2.
-"""argparse types (counts, seeds, durations, endpoints, vehicle ids) and output-path checks."""
+"""argparse types (counts, target counts, seeds, durations, endpoints, vehicle ids) and
+output-path checks."""
 
 from __future__ import annotations
 
@@ -40,9 +41,29 @@ def _at_least(value: float, text: str, low: float, *, strict: bool) -> None:
 
 
 def positive_int(text: str) -> int:
-    """An integer >= 1 (counts: targets, vehicles, sets, workers)."""
+    """An integer >= 1 (counts: vehicles, sets, workers; targets: ``target_count``)."""
     value = _whole(text)
     _at_least(value, text, 1, strict=False)
+    return value
+
+
+# The most targets one mission may have. A mission's cost grows faster than its target
+# count (every target is clustered, allocated, ordered and replicated to every vehicle):
+# `auvwm mission --targets N` on the paper scenario took 5.3 s at N = 100 and 17 s at 200
+# (load average 0.5), 36 s at 250 and 55 s at 300 (load 2.3), and 76 s, hitting its time
+# limit, at 400; on the wide scenario 31 s at 200 (load 0.7). 200 keeps a mission well under
+# a minute on an idle machine; the scenarios, docs and tests use 30 at most. (Benchmarks
+# that load a team with more targets write them without this option.)
+MAX_TARGETS = 200
+
+
+def target_count(text: str) -> int:
+    """A mission's number of targets: 1 to ``MAX_TARGETS``."""
+    value = positive_int(text)
+    if value > MAX_TARGETS:
+        raise argparse.ArgumentTypeError(
+            f"must be at most {MAX_TARGETS} (a bigger mission takes minutes to simulate), "
+            f"got {text}")
     return value
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from mission.experiment import DEFAULT_SEED_SETS, PAPER_PACKET_ERROR_RATES, SEED_SET_SPAN
 from mission.scenario import DETECTION_MODES
-from wm_server.arg_types import non_negative_int, positive_int
+from wm_server.arg_types import MAX_TARGETS, non_negative_int, positive_int, target_count
 from wm_server.link.flags import packet_error_rate_arg
 
 COMMAND = "experiment"
@@ -113,15 +113,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the leaderless auction)")
     parser.add_argument("--sets1", type=positive_int, default=10,
                         help="experiment 1: number of target sets")
-    parser.add_argument("--targets1", type=positive_int, default=10,
-                        help="experiment 1: targets per set")
+    parser.add_argument("--targets1", type=target_count, default=10,
+                        help=f"experiment 1 (and faults): targets per set, 1 to {MAX_TARGETS}")
     parser.add_argument("--packet-error-rates", type=_rates, default=PAPER_PACKET_ERROR_RATES,
                         metavar="P,P,...",
                         help="experiment 1: comma-separated packet error rates, each in [0, 1]")
     parser.add_argument("--sets2", type=positive_int, default=10,
                         help="experiment 2: number of target sets")
-    parser.add_argument("--targets2", type=positive_int, default=20,
-                        help="experiment 2: targets per set (rate 0)")
+    parser.add_argument("--targets2", type=target_count, default=20,
+                        help=f"experiment 2: targets per set (rate 0), 1 to {MAX_TARGETS}")
     parser.add_argument("--sets3", type=non_negative_int, default=3,
                         help="TSP exercise: target sets per seed set (0 skips it)")
     parser.add_argument("--seed", type=_seeds, default=",".join(map(str, DEFAULT_SEED_SETS)),

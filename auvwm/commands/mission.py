@@ -12,10 +12,12 @@ from collections.abc import Callable
 from typing import Any
 
 from wm_server.arg_types import (
+    MAX_TARGETS,
     check_empty_dir,
     positive_int,
     prepare_output_dir,
     seed_int,
+    target_count,
 )
 from wm_server.link.flags import packet_error_rate_arg
 
@@ -28,8 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``auvwm mission``."""
     parser.add_argument("--method", choices=METHODS, default=None,
                         help="allocation method (default: the scenario's)")
-    parser.add_argument("--targets", type=positive_int, default=None,
-                        help="number of targets (default: the scenario's)")
+    parser.add_argument("--targets", type=target_count, default=None,
+                        help=f"number of targets, 1 to {MAX_TARGETS} (default: the scenario's)")
     parser.add_argument("--inspection-vehicles", type=positive_int, default=None,
                         help="number of inspection vehicles (default: the scenario's)")
     parser.add_argument("--packet-error-rate", type=packet_error_rate_arg, default=None,

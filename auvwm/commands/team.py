@@ -22,7 +22,14 @@ from auvwm.live.compose import ComposeError, ComposeProject
 from auvwm.live.localize import LocalPlan
 from auvwm.live.project import default_run_dir, project_name
 from wm_client.clock import MissionClock
-from wm_server.arg_types import non_negative_float, positive_float, positive_int, seed_int
+from wm_server.arg_types import (
+    MAX_TARGETS,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    seed_int,
+    target_count,
+)
 from wm_server.link.flags import packet_error_rate_arg
 
 COMMAND = "team"
@@ -62,8 +69,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     up.add_argument("--method", default=None,
                     choices=("efficient", "greedy", "improved", "auction"),
                     help="allocation method (default: the compose file's)")
-    up.add_argument("--targets", type=positive_int, default=None,
-                    help="number of targets (default: the compose file's)")
+    up.add_argument("--targets", type=target_count, default=None,
+                    help=f"number of targets, 1 to {MAX_TARGETS} (default: the compose file's)")
     up.add_argument("--seed", type=seed_int, default=None,
                     help="mission and channel seed (default: the compose file's)")
     up.add_argument("--scenario", default=None, metavar="NAME|FILE",

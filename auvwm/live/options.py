@@ -13,11 +13,12 @@ from auvwm.live.daemon_loop import RetryingWorldModel
 from wm_client.clock import MissionClock
 from wm_client.credentials import Credentials, load_credentials
 from wm_server.arg_types import (
+    MAX_TARGETS,
     endpoint,
     finite_float,
     positive_float,
-    positive_int,
     seed_int,
+    target_count,
     vehicle_id,
 )
 from wm_server.json_log import EventLog, add_log_level_argument, configure_logging
@@ -45,8 +46,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_targets: boo
                         choices=("efficient", "greedy", "improved", "auction"),
                         help="allocation method (default: the scenario's)")
     if with_targets:
-        parser.add_argument("--targets", type=positive_int, default=None,
-                            help="number of targets (default: the scenario's)")
+        parser.add_argument("--targets", type=target_count, default=None,
+                            help=f"number of targets, 1 to {MAX_TARGETS} (default: the "
+                                 "scenario's)")
 
 
 def add_credentials_argument(parser: argparse.ArgumentParser, role: str) -> None:

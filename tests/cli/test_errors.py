@@ -248,3 +248,61 @@ def test_mission_log_may_be_an_empty_existing_dir(
     assert main(["mission", "--targets", "2", "--json", "--log", str(log)]) == 0
     capsys.readouterr()
     assert (log / "values.jsonl").stat().st_size > 0
+
+
+_ISLANDS = ["--island", "sauv1=tcp/127.0.0.1:9", "--island", "iauv1=tcp/127.0.0.1:9",
+            "--island", "iauv2=tcp/127.0.0.1:9"]
+_TARGET_OPTIONS = [
+    (["mission"], "--targets"),
+    (["team", "up"], "--targets"),
+    (["vehicle", "--vehicle", "iauv1", "--role", "inspection", "--connect",
+      "tcp/127.0.0.1:9"], "--targets"),
+    (["monitor", *_ISLANDS], "--targets"),
+    (["experiment", "paper"], "--targets1"),
+    (["experiment", "paper"], "--targets2"),
+    (["experiment", "faults"], "--targets1"),
+]
+
+
+@pytest.mark.parametrize(("argv", "option"), _TARGET_OPTIONS)
+def test_a_huge_target_count_is_refused_by_the_option_parser(
+        argv: list[str], option: str, capsys: pytest.CaptureFixture[str]) -> None:
+    # `auvwm mission --targets 100000` ran past 60 s with no output. Parsed only, so that
+    # the code without the bound cannot start a huge mission, team or experiment here.
+    from auvwm.cli import build_parser
+    from wm_server.arg_types import MAX_TARGETS
+
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args([*argv, option, "100000"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].endswith(
+        f"error: argument {option}: must be at most {MAX_TARGETS} (a bigger mission takes "
+        "minutes to simulate), got 100000")
+
+
+def test_mission_with_a_huge_target_count_exits_2_before_it_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], no_simulation: None) -> None:
+    log = tmp_path / "log"
+    assert _code(["mission", "--targets", "100000", "--log", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert "argument --targets: must be at most" in err.strip().splitlines()[-1]
+    assert not log.exists()
+
+
+@pytest.mark.parametrize(("argv", "option"), _TARGET_OPTIONS)
+def test_the_largest_target_count_is_accepted(argv: list[str], option: str) -> None:
+    from auvwm.cli import build_parser
+    from wm_server.arg_types import MAX_TARGETS
+
+    args = build_parser().parse_args([*argv, option, str(MAX_TARGETS)])
+    assert getattr(args, option.lstrip("-")) == MAX_TARGETS
+
+
+def test_the_readme_states_the_target_bound() -> None:
+    from wm_server.arg_types import MAX_TARGETS
+
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    assert f"`--targets` takes 1 to {MAX_TARGETS} " in readme
