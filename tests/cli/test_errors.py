@@ -43,6 +43,15 @@ def _fails_in_one_line(argv: list[str], capsys: pytest.CaptureFixture[str],
     assert message in lines[-1], err
 
 
+def _refused_with(argv: list[str], capsys: pytest.CaptureFixture[str], line: str) -> None:
+    """``argv`` exits 2 with exactly ``line`` on stderr (a usage error, no traceback)."""
+    code = _code(argv)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "Traceback" not in err
+    assert err.strip().splitlines() == [line]
+
+
 @pytest.fixture
 def no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
     """Output paths must be refused before any mission runs."""
@@ -172,14 +181,10 @@ def test_replay_refuses_a_data_dir_that_is_not_empty_before_writing_anything(
     # the new user's mistake: the log directory itself as the "(new) directory"
     capsys.readouterr()
     before = _listing(mission_log)
-    code = _code(["replay", str(mission_log), "--vehicle", "iauv1", "--data-dir",
-                  str(mission_log)])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert "Traceback" not in err
-    assert err.strip().splitlines() == [
-        f"auvwm replay: error: --data-dir: {str(mission_log)!r} is not empty "
-        "(give a new or empty directory)"]
+    _refused_with(["replay", str(mission_log), "--vehicle", "iauv1", "--data-dir",
+                   str(mission_log)], capsys,
+                  f"auvwm replay: error: --data-dir: {str(mission_log)!r} is not empty "
+                  "(give a new or empty directory)")
     assert _listing(mission_log) == before  # no rdf/ or wal/ written into the log
 
 
@@ -219,13 +224,9 @@ def test_mission_refuses_a_log_dir_that_holds_a_log_before_the_mission_runs(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], no_simulation: None) -> None:
     log = tmp_path / "run1"
     files = _old_log(log)
-    code = _code(["mission", "--targets", "2", "--log", str(log)])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert "Traceback" not in err
-    assert err.strip().splitlines() == [
-        f"auvwm mission: error: --log: {str(log)!r} is not empty (pass --force to "
-        "overwrite it)"]
+    _refused_with(["mission", "--targets", "2", "--log", str(log)], capsys,
+                  f"auvwm mission: error: --log: {str(log)!r} is not empty (pass --force to "
+                  "overwrite it)")
     assert {p.name: p.read_text() for p in log.iterdir()} == files  # left as it was
 
 
