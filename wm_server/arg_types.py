@@ -166,6 +166,7 @@ def check_empty_dir(text: str | Path, hint: str) -> Path:
 def background_cpus(text: str) -> frozenset[int] | None:
     """``auto``, ``all`` or a CPU list (``1,3-5``) as the server's background CPU set
     (None: no pinning); see ``wm_server/store/background_cpus.py``."""
+    # imported here: the store package loads pyoxigraph, which no other command needs
     from wm_server.store.background_cpus import allowed_cpus, choose_background_cpus
 
     try:
